@@ -1,0 +1,169 @@
+"""Configuration dataclasses and YAML helpers.
+
+`ModelConfig` fully describes a network: it is stored as JSON metadata inside every weights file,
+so a model can be rebuilt from its weights alone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from .errors import ConfigError
+
+#: YOLOv5 v6.0 (depth multiple, width multiple) per scale.
+SCALES: dict[str, tuple[float, float]] = {
+    "n": (0.33, 0.25),
+    "s": (0.33, 0.50),
+    "m": (0.67, 0.75),
+    "l": (1.00, 1.00),
+    "x": (1.33, 1.25),
+}
+
+#: YOLOv5 COCO anchors in input pixels, (w, h) pairs per level P3, P4, P5.
+COCO_ANCHORS: tuple[tuple[float, ...], ...] = (
+    (10, 13, 16, 30, 33, 23),
+    (30, 61, 62, 45, 59, 119),
+    (116, 90, 156, 198, 373, 326),
+)
+
+#: Anchors for the optional P2/4 level (YOLOv5 p2 model), in input pixels.
+P2_ANCHORS: tuple[float, ...] = (4, 5, 8, 10, 13, 16)
+
+
+@dataclass
+class TemporalConfig:
+    """Settings of the Video-Swin block applied per detection level (paper Sec. III-C).
+
+    Attributes:
+        window_size: Attention window (t, h, w); t = 0 means "all T frames".
+        shift_size: Shift of the second (SW-MSA) layer, (t, h, w).
+        depth: Number of Swin layers per level; even layers are W-MSA, odd layers SW-MSA.
+        head_dim: Channels per attention head; heads = max(1, C // head_dim).
+        mlp_ratio: Hidden width of the MLP relative to the embedding width.
+        drop_path: Stochastic-depth rate of every layer.
+        causal: If true a frame attends only to itself and earlier frames.
+        temporal_dim: If set, run the block at this width with 1x1 projections in and out
+            (residual around the projected block); None runs at the level's full width.
+    """
+
+    window_size: tuple[int, int, int] = (0, 8, 8)
+    shift_size: tuple[int, int, int] = (0, 4, 4)
+    depth: int = 2
+    head_dim: int = 64
+    mlp_ratio: float = 4.0
+    drop_path: float = 0.1
+    causal: bool = False
+    temporal_dim: int | None = None
+
+
+@dataclass
+class ModelConfig:
+    """The whole network: YOLOv5 v6.0 backbone/neck/head plus temporal blocks.
+
+    Attributes:
+        scale: One of ``n s m l x``; sets `depth_multiple` and `width_multiple`.
+        num_frames: Clip length T (>= 1). With T = 1 the model is exactly YOLOv5.
+        num_classes: Number of object classes.
+        names: Class names, one per class (default "drone" for one class).
+        anchors: Per level, flat (w, h) pairs in input pixels.
+        p2: Add a fourth, stride-4 detection level for tiny objects (as for AOT).
+        temporal: Settings of the Video-Swin blocks.
+    """
+
+    scale: str = "s"
+    num_frames: int = 5
+    num_classes: int = 1
+    names: list[str] | None = None
+    anchors: list[list[float]] | None = None
+    p2: bool = False
+    temporal: TemporalConfig = field(default_factory=TemporalConfig)
+    depth_multiple: float | None = None
+    width_multiple: float | None = None
+
+    def __post_init__(self) -> None:
+        if isinstance(self.temporal, dict):
+            self.temporal = from_dict(TemporalConfig, self.temporal)
+        self.temporal.window_size = tuple(self.temporal.window_size)
+        self.temporal.shift_size = tuple(self.temporal.shift_size)
+        if self.scale not in SCALES:
+            raise ConfigError(f"model scale must be one of {' '.join(SCALES)}, got {self.scale!r}")
+        depth, width = SCALES[self.scale]
+        self.depth_multiple = depth if self.depth_multiple is None else self.depth_multiple
+        self.width_multiple = width if self.width_multiple is None else self.width_multiple
+        if self.num_frames < 1:
+            raise ConfigError(f"num_frames must be >= 1, got {self.num_frames}")
+        if self.num_classes < 1:
+            raise ConfigError(f"num_classes must be >= 1, got {self.num_classes}")
+        if self.names is None:
+            self.names = ["drone"] if self.num_classes == 1 else [f"class{i}" for i in range(self.num_classes)]
+        if len(self.names) != self.num_classes:
+            raise ConfigError(f"{len(self.names)} class names given for num_classes={self.num_classes}")
+        if self.anchors is None:
+            levels = ([list(P2_ANCHORS)] if self.p2 else []) + [list(a) for a in COCO_ANCHORS]
+            self.anchors = levels
+        self.anchors = [[float(v) for v in level] for level in self.anchors]
+        if len(self.anchors) != self.num_levels:
+            raise ConfigError(f"{self.num_levels} detection levels need {self.num_levels} anchor lists, "
+                              f"got {len(self.anchors)}")
+        if len({len(a) for a in self.anchors}) != 1 or len(self.anchors[0]) % 2:
+            raise ConfigError("every level needs the same number of (w, h) anchor pairs")
+        if len(self.temporal.window_size) != 3 or len(self.temporal.shift_size) != 3:
+            raise ConfigError("temporal window_size and shift_size are (t, h, w) triples")
+
+    @property
+    def num_levels(self) -> int:
+        return 4 if self.p2 else 3
+
+    @property
+    def strides(self) -> tuple[int, ...]:
+        return (4, 8, 16, 32) if self.p2 else (8, 16, 32)
+
+    @classmethod
+    def preset(cls, scale: str, **overrides: Any) -> ModelConfig:
+        """A config for YOLOv5 scale `scale` (``n s m l x``) with optional field overrides."""
+        return cls(scale=scale, **overrides)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> ModelConfig:
+        return from_dict(cls, json.loads(text))
+
+
+T = TypeVar("T")
+
+
+def from_dict(cls: type[T], values: dict[str, Any]) -> T:
+    """Build dataclass `cls` from `values`, refusing unknown keys with a clear message."""
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ConfigError(f"unknown {cls.__name__} key(s): {', '.join(unknown)}; "
+                          f"known keys: {', '.join(sorted(known))}")
+    return cls(**values)
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a YAML mapping, with errors that name the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{path}: invalid YAML: {err}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
+    return data

@@ -1,0 +1,84 @@
+"""Box conversions, YOLO decoding and NMS (torchvision.ops where it has the operation)."""
+
+from __future__ import annotations
+
+import torch
+import torchvision
+
+
+def cxcywh_to_xyxy(boxes_cxcywh: torch.Tensor) -> torch.Tensor:
+    """Tensor[..., 4] centre/size -> corners, same units."""
+    return torchvision.ops.box_convert(boxes_cxcywh, "cxcywh", "xyxy")
+
+
+def xyxy_to_cxcywh(boxes_xyxy: torch.Tensor) -> torch.Tensor:
+    """Tensor[..., 4] corners -> centre/size, same units."""
+    return torchvision.ops.box_convert(boxes_xyxy, "xyxy", "cxcywh")
+
+
+def box_iou(boxes1_xyxy: torch.Tensor, boxes2_xyxy: torch.Tensor) -> torch.Tensor:
+    """Pairwise IoU, Tensor[N, 4] x Tensor[M, 4] -> Tensor[N, M]."""
+    return torchvision.ops.box_iou(boxes1_xyxy, boxes2_xyxy)
+
+
+def make_grid(height: int, width: int, device: torch.device, dtype: torch.dtype) -> torch.Tensor:
+    """Cell corner coordinates minus 0.5 (YOLOv5 v6.1+ convention): Tensor[1, 1, H, W, 2] as (x, y)."""
+    ys, xs = torch.meshgrid(torch.arange(height, device=device, dtype=dtype),
+                            torch.arange(width, device=device, dtype=dtype), indexing="ij")
+    return torch.stack((xs, ys), dim=-1)[None, None] - 0.5
+
+
+def decode_level(raw: torch.Tensor, anchors: torch.Tensor, stride: int) -> torch.Tensor:
+    """Decode one level of raw head output to YOLOv5's inference layout.
+
+    Args:
+        raw: Tensor[N, A, H, W, 5 + C] raw logits/offsets.
+        anchors: Tensor[A, 2] anchor (w, h) in input pixels.
+        stride: The level's stride in input pixels.
+
+    Returns:
+        Tensor[N, A*H*W, 5 + C]: `[cx, cy, w, h]` in input pixels, then sigmoid objectness and
+        class probabilities.
+    """
+    n, a, h, w, no = raw.shape
+    y = raw.sigmoid()
+    grid = make_grid(h, w, raw.device, y.dtype)
+    xy = (y[..., 0:2] * 2 + grid) * stride
+    wh = (y[..., 2:4] * 2) ** 2 * anchors.to(y.dtype).view(1, a, 1, 1, 2)
+    return torch.cat((xy, wh, y[..., 4:]), dim=-1).view(n, a * h * w, no)
+
+
+def decode(raw_levels: list[torch.Tensor], anchors: torch.Tensor, strides: tuple[int, ...]) -> torch.Tensor:
+    """Decode all levels: per level Tensor[N, A, H_l, W_l, 5 + C] -> Tensor[N, sum(A*H_l*W_l), 5 + C]."""
+    return torch.cat([decode_level(r, anchors[i], s) for i, (r, s) in enumerate(zip(raw_levels, strides,
+                                                                                     strict=True))], dim=1)
+
+
+def non_max_suppression(predictions: torch.Tensor, conf_threshold: float = 0.25, iou_threshold: float = 0.45,
+                        max_detections: int = 300, max_candidates: int = 30000) -> list[torch.Tensor]:
+    """Confidence filter and class-aware NMS per image (one label per box, as YOLOv5's default).
+
+    Args:
+        predictions: Tensor[N, P, 5 + C] decoded predictions (`decode`), boxes cx,cy,w,h pixels.
+        conf_threshold: Minimum objectness x class probability.
+        iou_threshold: IoU above which a lower-scored box of the same class is suppressed.
+        max_detections: Detections kept per image, best first.
+        max_candidates: Boxes passed to NMS at most, best first.
+
+    Returns:
+        Per image, Tensor[D, 6]: `x1, y1, x2, y2, score, class` in input pixels.
+    """
+    results = []
+    for pred in predictions:
+        pred = pred[pred[:, 4] > conf_threshold]
+        scores_all = pred[:, 5:] * pred[:, 4:5]  # obj x cls
+        scores, classes = scores_all.max(dim=1)
+        keep = scores > conf_threshold
+        pred, scores, classes = pred[keep], scores[keep], classes[keep]
+        if pred.shape[0] > max_candidates:
+            top = scores.topk(max_candidates).indices
+            pred, scores, classes = pred[top], scores[top], classes[top]
+        boxes = cxcywh_to_xyxy(pred[:, :4])
+        kept = torchvision.ops.batched_nms(boxes, scores, classes, iou_threshold)[:max_detections]
+        results.append(torch.cat((boxes[kept], scores[kept, None], classes[kept, None].to(boxes.dtype)), dim=1))
+    return results
