@@ -11,6 +11,7 @@ from .errors import TransVisDroneError
 
 #: subcommand name -> module under transvisdrone.commands
 COMMANDS: dict[str, str] = {
+    "demo": "demo",
     "info": "info",
     "convert-yolov5": "convert",
 }

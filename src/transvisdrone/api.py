@@ -1,0 +1,100 @@
+"""The Python API: `Detector` wraps a model with preprocessing, clip assembly and postprocessing."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .config import ModelConfig
+from .data.letterbox import Letterbox, apply_letterbox, letterbox_params
+from .models import TransVisDrone, build_model
+from .postprocess import Detections, postprocess
+from .weights import model_from_weights, save_weights
+
+
+def frame_to_tensor(frame: np.ndarray, box: Letterbox) -> torch.Tensor:
+    """One BGR (H, W, 3) or grey (H, W) uint8 frame -> letterboxed RGB Tensor[3, H_in, W_in] in [0, 1]."""
+    if frame.ndim == 2:
+        frame = np.repeat(frame[:, :, None], 3, axis=2)
+    if frame.ndim != 3 or frame.shape[2] != 3:
+        raise ValueError(f"expected an H x W x 3 (BGR) or H x W (grey) frame, got shape {frame.shape}")
+    image = apply_letterbox(np.ascontiguousarray(frame), box)[:, :, ::-1]  # BGR -> RGB
+    return torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1).float().div_(255.0)
+
+
+def causal_clip(frame: int, num_frames: int, stride: int = 1) -> list[int]:
+    """Indices of the clip ending at `frame`: frame-(T-1)*stride ... frame, indices < 0 clamped to 0."""
+    return [max(frame - (num_frames - 1 - k) * stride, 0) for k in range(num_frames)]
+
+
+class Detector:
+    """A ready-to-use drone detector.
+
+    Example:
+        >>> det = Detector.from_config(ModelConfig.preset("n", num_frames=3))
+        >>> results = det.predict(list_of_bgr_frames)   # one `Detections` per frame
+    """
+
+    def __init__(self, model: TransVisDrone, device: str | torch.device = "cpu") -> None:
+        self.device = torch.device(device)
+        self.model = model.to(self.device).eval()
+        self.cfg: ModelConfig = model.cfg
+
+    @classmethod
+    def from_config(cls, cfg: ModelConfig, device: str | torch.device = "cpu") -> Detector:
+        """A detector with freshly initialised weights (for training or testing)."""
+        return cls(build_model(cfg), device)
+
+    @classmethod
+    def from_weights(cls, path: str | Path, device: str | torch.device = "cpu") -> Detector:
+        """Load a safetensors weights file written by this package (its config travels inside)."""
+        return cls(model_from_weights(path), device)
+
+    def save(self, path: str | Path) -> None:
+        """Write the weights and config to a safetensors file."""
+        save_weights(self.model, path)
+
+    @torch.inference_mode()
+    def predict(self, frames: Sequence[np.ndarray] | np.ndarray, img_size: int = 640, conf: float = 0.25,
+                iou: float = 0.45, max_detections: int = 300, batch_size: int = 8) -> list[Detections]:
+        """Detect in consecutive frames of one video; frame f is scored on the causal clip ending at f.
+
+        Each frame's backbone + neck features are computed once and reused by every clip it is in.
+
+        Args:
+            frames: Consecutive frames, each (H, W, 3) BGR uint8 as OpenCV reads them, or (H, W) grey.
+            img_size: Longer side of the network input, in pixels.
+            conf: Score threshold; iou: NMS IoU threshold; max_detections: kept per frame.
+            batch_size: Frames per backbone batch and clips per temporal batch.
+
+        Returns:
+            One `Detections` per frame, boxes in original-frame pixels.
+        """
+        if len(frames) == 0:
+            return []
+        box = letterbox_params(frames[0].shape[:2], img_size, max(self.cfg.strides), square=False)
+        feats = self._features(frames, box, batch_size)  # per level [N, C, H, W]
+        results: list[Detections] = []
+        t = self.cfg.num_frames
+        for start in range(0, len(frames), batch_size):
+            ends = range(start, min(start + batch_size, len(frames)))
+            index = torch.tensor([causal_clip(f, t) for f in ends], device=self.device).flatten()  # B*T
+            mixed = self.model.mix([level[index] for level in feats])
+            last = [level.view(len(ends), t, *level.shape[1:])[:, -1] for level in mixed]  # B,C,H,W
+            raw = self.model.head(last)
+            results += postprocess(raw, self.model.head.anchors, self.cfg.strides, [box] * len(ends), conf, iou,
+                                   max_detections)
+        return results
+
+    def _features(self, frames: Sequence[np.ndarray], box: Letterbox, batch_size: int) -> list[torch.Tensor]:
+        levels: list[list[torch.Tensor]] = []
+        for start in range(0, len(frames), batch_size):
+            chunk = frames[start:start + batch_size]
+            if any(f.shape[:2] != frames[0].shape[:2] for f in chunk):
+                raise ValueError("all frames of one video must have the same size")
+            batch = torch.stack([frame_to_tensor(f, box) for f in chunk]).to(self.device)
+            levels.append(self.model.extract(batch))
+        return [torch.cat(parts) for parts in zip(*levels, strict=True)]

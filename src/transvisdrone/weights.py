@@ -1,0 +1,128 @@
+"""Model weights as safetensors files that carry their `ModelConfig`, and partial loading by name/shape."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+from safetensors import SafetensorError, safe_open
+from safetensors.torch import load_file, save_file
+
+from .config import ModelConfig
+from .errors import ConfigError, WeightsError
+from .models import TransVisDrone, build_model
+
+FORMAT_NAME = "transvisdrone-weights"
+FORMAT_VERSION = "1"
+
+
+def atomic_write(path: str | Path, write: Callable[[str], None]) -> None:
+    """Call `write(tmp_path)` then rename the temp file onto `path`, so a crash never leaves half a file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def save_weights(model: TransVisDrone, path: str | Path, metadata: dict[str, str] | None = None) -> None:
+    """Write `model`'s parameters and buffers (fp32) plus its config to a safetensors file, atomically."""
+    tensors = {k: v.detach().float().contiguous().cpu() if v.is_floating_point() else v.detach().contiguous().cpu()
+               for k, v in model.state_dict().items()}
+    meta = {"format": FORMAT_NAME, "format_version": FORMAT_VERSION, "model_config": model.cfg.to_json()}
+    meta.update(metadata or {})
+    atomic_write(path, lambda tmp: save_file(tensors, tmp, metadata=meta))
+
+
+def read_metadata(path: str | Path) -> dict[str, str]:
+    """The metadata of a transvisdrone weights file, with a clear error for anything else."""
+    path = Path(path)
+    if not path.is_file():
+        raise WeightsError(f"{path}: weights file not found")
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            meta = f.metadata() or {}
+    except (SafetensorError, OSError, ValueError) as err:
+        hint = " (a pickled PyTorch/YOLOv5 checkpoint? convert it with `transvisdrone convert-yolov5`)" \
+            if _looks_like_zip_or_pickle(path) else ""
+        raise WeightsError(f"{path}: not a readable safetensors file{hint}: {err}") from None
+    if meta.get("format") != FORMAT_NAME or "model_config" not in meta:
+        raise WeightsError(f"{path}: a safetensors file, but not transvisdrone weights (no model_config metadata)")
+    return meta
+
+
+def _looks_like_zip_or_pickle(path: Path) -> bool:
+    with open(path, "rb") as f:
+        head = f.read(2)
+    return head in (b"PK", b"\x80\x02", b"\x80\x04", b"\x80\x05")
+
+
+def load_weights(path: str | Path, map_location: str | torch.device = "cpu") -> tuple[ModelConfig, dict]:
+    """Read (config, state_dict) from a weights file written by `save_weights`."""
+    meta = read_metadata(path)
+    try:
+        cfg = ModelConfig.from_json(meta["model_config"])
+    except (ConfigError, json.JSONDecodeError, TypeError) as err:
+        raise WeightsError(f"{path}: invalid model_config metadata: {err}") from None
+    try:
+        state = load_file(str(path), device=str(map_location))
+    except (SafetensorError, OSError, ValueError) as err:
+        raise WeightsError(f"{path}: corrupt or truncated tensor data: {err}") from None
+    return cfg, state
+
+
+def model_from_weights(path: str | Path, map_location: str | torch.device = "cpu") -> TransVisDrone:
+    """Rebuild the model described by a weights file and load its tensors (strict)."""
+    cfg, state = load_weights(path, map_location)
+    model = build_model(cfg)
+    missing, unexpected = model.load_state_dict(state, strict=False)
+    if missing or unexpected:
+        raise WeightsError(f"{path}: tensors do not match the stored config "
+                           f"(missing {missing[:3]}..., unexpected {unexpected[:3]}...)")
+    return model
+
+
+def load_matching(model: TransVisDrone, state: dict[str, torch.Tensor], source: str = "weights") -> dict[str, int]:
+    """Copy tensors of `state` into `model` where name and shape agree (e.g. YOLOv5 into a T > 1 model).
+
+    Temporal blocks absent from `state` keep their fresh initialisation. Where only the number of
+    classes differs, the head's box and objectness outputs are copied and its class outputs stay
+    freshly initialised, with a warning.
+
+    Returns:
+        Counts of tensors `loaded`, `partial` (head, class-count mismatch) and `skipped`.
+    """
+    own = model.state_dict()
+    counts = {"loaded": 0, "partial": 0, "skipped": 0}
+    with torch.no_grad():
+        for name, target in own.items():
+            value = state.get(name)
+            if value is not None and value.shape == target.shape:
+                target.copy_(value)
+                counts["loaded"] += 1
+            elif value is not None and name.startswith("head.m.") and value.shape[1:] == target.shape[1:]:
+                _copy_box_outputs(target, value, model.head.num_anchors)
+                counts["partial"] += 1
+            else:
+                counts["skipped"] += 1
+    if counts["partial"]:
+        warnings.warn(f"{source}: class count differs from the model's {model.cfg.num_classes}; head class "
+                      f"outputs re-initialised, box and objectness outputs loaded", stacklevel=2)
+    return counts
+
+
+def _copy_box_outputs(target: torch.Tensor, value: torch.Tensor, num_anchors: int) -> None:
+    """Copy the first 5 outputs (x, y, w, h, obj) per anchor of a head conv with another class count."""
+    t = target.view(num_anchors, -1, *target.shape[1:])
+    v = value.view(num_anchors, -1, *value.shape[1:])
+    t[:, :5] = v[:, :5]

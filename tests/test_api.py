@@ -1,0 +1,50 @@
+"""The Detector API: predict on frames, clip fallback, agreement with the clip model."""
+
+import numpy as np
+import pytest
+import torch
+
+from transvisdrone.api import Detector, causal_clip, frame_to_tensor
+from transvisdrone.config import ModelConfig
+from transvisdrone.data.letterbox import letterbox_params
+from transvisdrone.postprocess import postprocess
+
+
+def test_causal_clip_puts_the_frame_of_interest_last_and_repeats_the_first_frame():
+    assert causal_clip(10, 5) == [6, 7, 8, 9, 10]
+    assert causal_clip(2, 5) == [0, 0, 0, 1, 2]
+    assert causal_clip(9, 3, stride=4) == [1, 5, 9]
+
+
+def test_predict_equals_running_the_clip_model_frame_by_frame():
+    torch.manual_seed(0)
+    det = Detector.from_config(ModelConfig.preset("n", num_frames=3, width_multiple=0.125))
+    with torch.no_grad():  # distinct scores everywhere, so NMS order is well defined
+        for conv in det.model.head.m:
+            conv.bias.normal_(0.0, 2.0)
+    rng = np.random.default_rng(0)
+    frames = [rng.integers(0, 255, (70, 90, 3), dtype=np.uint8) for _ in range(5)]
+    results = det.predict(frames, img_size=64, conf=0.2, batch_size=2)
+    assert len(results) == 5
+    box = letterbox_params((70, 90), 64, 32, square=False)
+    tensors = torch.stack([frame_to_tensor(f, box) for f in frames])
+    for f in (0, 4):
+        clip = tensors[causal_clip(f, 3)][None]
+        with torch.no_grad():
+            raw = [o[:, -1] for o in det.model(clip)]
+        expected = postprocess(raw, det.model.head.anchors, det.cfg.strides, [box], conf_threshold=0.2)[0]
+        assert len(expected) > 3
+        np.testing.assert_allclose(_rows(results[f]), _rows(expected), atol=1e-3)
+
+
+def _rows(det):
+    """(score, box) rows in a canonical order, so ties in score cannot reorder the comparison."""
+    rows = np.column_stack([det.scores, det.boxes_xyxy]).round(3)
+    return rows[np.lexsort(rows.T[::-1])]
+
+
+def test_predict_takes_grey_frames_and_rejects_bad_shapes():
+    det = Detector.from_config(ModelConfig.preset("n", num_frames=1, width_multiple=0.125))
+    assert len(det.predict(np.zeros((2, 64, 64), np.uint8), img_size=64)) == 2
+    with pytest.raises(ValueError, match="H x W x 3"):
+        det.predict([np.zeros((64, 64, 4), np.uint8)], img_size=64)

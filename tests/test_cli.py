@@ -1,0 +1,48 @@
+"""CLI exit codes and output."""
+
+import json
+
+from transvisdrone.cli import main
+from transvisdrone.config import ModelConfig
+from transvisdrone.models import build_model
+from transvisdrone.weights import save_weights
+
+
+def test_info_json_reports_yolov5l_parameter_count(capsys):
+    assert main(["info", "--model", "l", "--frames", "1", "--img", "64", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["parameters"] == 46_138_294
+    assert report["num_frames"] == 1 and report["scale"] == "l"
+    assert report["gflops_per_frame"] > 0
+
+
+def test_info_text_and_weights(tmp_path, capsys):
+    path = tmp_path / "w.safetensors"
+    save_weights(build_model(ModelConfig.preset("n", num_frames=3)), path)
+    assert main(["info", "--weights", str(path), "--img", "64"]) == 0
+    out = capsys.readouterr().out
+    assert "TransVisDrone-n  T=3" in out and "parameters:" in out and "GFLOPs per frame at 64x64" in out
+
+
+def test_gflops_grow_with_the_temporal_blocks(capsys):
+    main(["info", "--model", "n", "--frames", "1", "--img", "128", "--json"])
+    single = json.loads(capsys.readouterr().out)
+    main(["info", "--model", "n", "--frames", "3", "--img", "128", "--json"])
+    clip = json.loads(capsys.readouterr().out)
+    assert clip["gflops_per_frame_by_part"]["temporal"] > 0 == single["gflops_per_frame_by_part"]["temporal"]
+    assert abs(clip["gflops_per_frame_by_part"]["backbone_neck"] - single["gflops_per_frame"]
+               + single["gflops_per_frame_by_part"]["head"]) < 1e-3
+
+
+def test_errors_exit_2_with_one_line(tmp_path, capsys):
+    assert main(["info", "--model", "q"]) == 2
+    assert "error: model scale must be one of" in capsys.readouterr().err
+    assert main(["info", "--weights", str(tmp_path / "none.safetensors")]) == 2
+    assert "none.safetensors: weights file not found" in capsys.readouterr().err
+    assert main([]) == 2
+
+
+def test_demo_runs_and_reports(capsys):
+    assert main(["demo", "--frames", "2", "--img", "64", "--length", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "frames/s" in out and "detections per frame" in out
