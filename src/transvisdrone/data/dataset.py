@@ -1,0 +1,177 @@
+"""Torch dataset of clips for training and evaluation, its collate function and loader builders.
+
+Training samples frames of interest from labelled frames (plus configurable shares of negative and
+unlabelled frames), draws a stride from 1..max_skip+1 per sample and augments the clip with one
+parameter draw (`AugmentConfig`). Evaluation walks every `eval_every`-th frame, letterbox only.
+Every draw comes from a generator seeded by (seed, epoch, index), so a sample does not depend on
+which worker loads it.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from ..errors import DataError
+from .clips import Clip, clip_indices, draw_train_frames, eval_frames, frame_pools, read_clip
+from .config import DataConfig
+from .dataset_yaml import load_dataset_spec
+from .issues import Issues
+from .letterbox import Letterbox, letterbox_params
+from .mosaic import draw_centre, mosaic_clip
+from .sources import load_split
+from .transforms import augment_clip, letterbox_clip
+from .video import Video
+
+
+@dataclass
+class ClipSample:
+    """One clip ready for batching.
+
+    Attributes:
+        clip: Tensor[T, 3, H, W] uint8 RGB (H = W = img_size).
+        targets: Tensor[n, 6] float rows (t, class, cx, cy, w, h), box normalised to the input size.
+        video: Video name.
+        frames: Tensor[T] int64 original frame indices (the frame of interest last).
+        letterbox: Original -> input transform of the frame of interest's video (exact in
+            evaluation; in training the letterbox before augmentation).
+        labelled: Tensor[T] bool, whether each frame's boxes are known (unlabelled frames carry none).
+    """
+
+    clip: torch.Tensor
+    targets: torch.Tensor
+    video: str
+    frames: torch.Tensor
+    letterbox: Letterbox
+    labelled: torch.Tensor
+
+
+def _to_sample(clip: Clip, video: str, indices: list[int], box: Letterbox, labelled: list[bool]) -> ClipSample:
+    size = clip.frames[0].shape[0]
+    rows = []
+    for t, (b, c) in enumerate(zip(clip.boxes, clip.classes, strict=True)):
+        cxcywh = np.stack([(b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2, b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]], 1)
+        rows.append(np.concatenate([np.full((len(b), 1), t), c[:, None], cxcywh / size], axis=1))
+    frames = np.stack(clip.frames)[..., ::-1].transpose(0, 3, 1, 2)  # T,H,W,BGR -> T,RGB,H,W
+    return ClipSample(torch.from_numpy(np.ascontiguousarray(frames)),
+                      torch.from_numpy(np.concatenate(rows).astype(np.float32)).reshape(-1, 6), video,
+                      torch.tensor(indices, dtype=torch.int64), box, torch.tensor(labelled, dtype=torch.bool))
+
+
+class ClipDataset(Dataset):
+    """Clips of T frames from a list of videos.
+
+    Args:
+        videos: The split's videos (from `load_split`).
+        cfg: Sampling, size and augmentation settings.
+        train: Sample and augment for training; else walk frames for evaluation.
+        names: Class names (kept for the consumers of the dataset).
+    """
+
+    def __init__(self, videos: list[Video], cfg: DataConfig, train: bool, names: list[str] | None = None) -> None:
+        self.videos, self.cfg, self.train = videos, cfg, train
+        self.names = names or ["drone"]
+        self.epoch = 0
+        if train:
+            self.pools = frame_pools(videos)
+            self.set_epoch(0)
+        else:
+            self.items = np.array([(v, f) for v, video in enumerate(videos) for f in eval_frames(video, cfg.eval_every)],
+                                  np.int64).reshape(-1, 2)
+
+    def set_epoch(self, epoch: int) -> None:
+        """Redraw the training frames for `epoch` (the background frames differ between epochs)."""
+        self.epoch = epoch
+        if self.train:
+            rng = np.random.default_rng([self.cfg.seed, epoch, 1 << 30])
+            self.items = draw_train_frames(self.pools, self.cfg.negative_fraction, self.cfg.unlabelled_fraction, rng)
+            if not len(self.items):
+                raise DataError("no training frames: the split has no frame with a box (and negative_fraction / "
+                                "unlabelled_fraction select none)")
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def _read(self, item: int, rng: np.random.Generator | None) -> tuple[Video, Clip, list[int], list[bool]]:
+        v, frame = (int(x) for x in self.items[item])
+        stride = int(rng.integers(1, self.cfg.max_skip + 2)) if rng is not None else 1
+        video = self.videos[v]
+        indices = clip_indices(frame, self.cfg.num_frames, stride)
+        return video, read_clip(video, indices), indices, [video.is_labelled(i) for i in indices]
+
+    def __getitem__(self, item: int) -> ClipSample | None:
+        try:
+            return self._sample(item)
+        except DataError as err:
+            if self.cfg.on_error != "skip":
+                raise
+            warnings.warn(f"skipping clip {item}: {err}", stacklevel=2)
+            return None
+
+    def _sample(self, item: int) -> ClipSample:
+        size, aug = self.cfg.img_size, self.cfg.augment
+        rng = np.random.default_rng([self.cfg.seed, self.epoch, item]) if self.train else None
+        video, clip, indices, labelled = self._read(item, rng)
+        box = letterbox_params(video.frame_size, size)
+        if rng is None:
+            return _to_sample(letterbox_clip(clip, box), video.name, indices, box, labelled)
+        if rng.random() < aug.mosaic:
+            partners = [self._read(int(j), rng) for j in rng.integers(0, len(self.items), 3)]
+            t = len(indices)
+            centres = [draw_centre(size, rng)] * t if aug.consistent else [draw_centre(size, rng) for _ in range(t)]
+            clip = mosaic_clip([clip] + [p[1] for p in partners], centres, size)
+            labelled = [all(flags) for flags in zip(labelled, *(p[3] for p in partners), strict=True)]
+        else:
+            clip = letterbox_clip(clip, box)
+        clip, _ = augment_clip(clip, aug, size, rng)
+        return _to_sample(clip, video.name, indices, box, labelled)
+
+
+def collate_clips(samples: list[ClipSample | None]) -> dict[str, Any]:
+    """Batch clip samples (samples that failed and were skipped arrive as None and are dropped).
+
+    Returns:
+        `clips` Tensor[B, T, 3, H, W] float RGB in [0, 1]; `targets` Tensor[N, 6] rows
+        (b*T + t, class, cx, cy, w, h) normalised to the input width/height; `videos` list[str];
+        `frames` LongTensor[B, T]; `letterboxes` list[Letterbox]; `labelled` BoolTensor[B, T];
+        `skipped` int, the number of samples dropped.
+    """
+    kept = [s for s in samples if s is not None]
+    if not kept:
+        raise DataError(f"all {len(samples)} samples of a batch failed to load")
+    t = kept[0].clip.shape[0]
+    targets = []
+    for b, s in enumerate(kept):
+        rows = s.targets.clone()
+        rows[:, 0] += b * t
+        targets.append(rows)
+    return {"clips": torch.stack([s.clip for s in kept]).float().div_(255), "targets": torch.cat(targets),
+            "videos": [s.video for s in kept], "frames": torch.stack([s.frames for s in kept]),
+            "letterboxes": [s.letterbox for s in kept], "labelled": torch.stack([s.labelled for s in kept]),
+            "skipped": len(samples) - len(kept)}
+
+
+def build_dataset(data_yaml: str | Path, split: str, cfg: DataConfig, train: bool) -> ClipDataset:
+    """Open split `split` of a data YAML as a `ClipDataset` (bad videos skipped with one warning
+    when `cfg.on_error == "skip"`)."""
+    spec = load_dataset_spec(data_yaml)
+    issues = Issues(cfg.on_error)
+    videos = load_split(spec, split, cfg.cache_dir, issues)
+    issues.warn()
+    if not videos:
+        raise DataError(f"{data_yaml}: split {split!r} has no usable video")
+    return ClipDataset(videos, cfg, train, spec.names)
+
+
+def build_loader(dataset: ClipDataset, batch_size: int, workers: int = 2, shuffle: bool | None = None) -> DataLoader:
+    """A DataLoader over `dataset` with `collate_clips`; shuffles and drops the last partial batch
+    in training. Workers are not persistent, so `dataset.set_epoch` reaches them every epoch."""
+    train = dataset.train if shuffle is None else shuffle
+    return DataLoader(dataset, batch_size=batch_size, shuffle=train, num_workers=workers, collate_fn=collate_clips,
+                      drop_last=dataset.train, pin_memory=torch.cuda.is_available())
