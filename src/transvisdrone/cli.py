@@ -14,7 +14,10 @@ COMMANDS: dict[str, str] = {
     "demo": "demo",
     "info": "info",
     "convert-yolov5": "convert",
+    "train": "train",
     "aot-eval": "aot_eval",
+    "synth": "synth",
+    "data": "data",
 }
 
 

@@ -98,35 +98,38 @@ class ClipDataset(Dataset):
     def __len__(self) -> int:
         return len(self.items)
 
-    def _read(self, item: int, rng: np.random.Generator | None) -> tuple[Video, Clip, list[int], list[bool]]:
-        v, frame = (int(x) for x in self.items[item])
+    def _read(self, v: int, frame: int, rng: np.random.Generator | None) -> tuple[Clip, list[int], list[bool]]:
         stride = int(rng.integers(1, self.cfg.max_skip + 2)) if rng is not None else 1
         video = self.videos[v]
         indices = clip_indices(frame, self.cfg.num_frames, stride)
-        return video, read_clip(video, indices), indices, [video.is_labelled(i) for i in indices]
+        return read_clip(video, indices), indices, [video.is_labelled(i) for i in indices]
 
     def __getitem__(self, item: int) -> ClipSample | None:
+        v, frame = (int(x) for x in self.items[item])
+        rng = np.random.default_rng([self.cfg.seed, self.epoch, item]) if self.train else None
         try:
-            return self._sample(item)
+            return self.clip_at(v, frame, rng)
         except DataError as err:
             if self.cfg.on_error != "skip":
                 raise
             warnings.warn(f"skipping clip {item}: {err}", stacklevel=2)
             return None
 
-    def _sample(self, item: int) -> ClipSample:
+    def clip_at(self, v: int, frame: int, rng: np.random.Generator | None) -> ClipSample:
+        """The clip whose frame of interest is `frame` of video `v`: augmented with draws from
+        `rng` (mosaic partners drawn from this dataset's items), or letterboxed only if it is None."""
         size, aug = self.cfg.img_size, self.cfg.augment
-        rng = np.random.default_rng([self.cfg.seed, self.epoch, item]) if self.train else None
-        video, clip, indices, labelled = self._read(item, rng)
+        video = self.videos[v]
+        clip, indices, labelled = self._read(v, frame, rng)
         box = letterbox_params(video.frame_size, size)
         if rng is None:
             return _to_sample(letterbox_clip(clip, box), video.name, indices, box, labelled)
         if rng.random() < aug.mosaic:
-            partners = [self._read(int(j), rng) for j in rng.integers(0, len(self.items), 3)]
+            partners = [self._read(*(int(x) for x in self.items[j]), rng) for j in rng.integers(0, len(self.items), 3)]
             t = len(indices)
             centres = [draw_centre(size, rng)] * t if aug.consistent else [draw_centre(size, rng) for _ in range(t)]
-            clip = mosaic_clip([clip] + [p[1] for p in partners], centres, size)
-            labelled = [all(flags) for flags in zip(labelled, *(p[3] for p in partners), strict=True)]
+            clip = mosaic_clip([clip] + [p[0] for p in partners], centres, size)
+            labelled = [all(flags) for flags in zip(labelled, *(p[2] for p in partners), strict=True)]
         else:
             clip = letterbox_clip(clip, box)
         clip, _ = augment_clip(clip, aug, size, rng)
