@@ -1,0 +1,65 @@
+"""`transvisdrone train`: train on a data YAML into a run folder; `--resume RUN` continues a run."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+
+def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
+    p = subparsers.add_parser(name, help="train a detector on a data YAML")
+    p.add_argument("--data", help="data YAML (see `transvisdrone data check`)")
+    p.add_argument("--model", help="scale n, s, m, l or x (default s)")
+    p.add_argument("--frames", type=int, help="clip length T (default 5)")
+    p.add_argument("--img", type=int, help="square input size, multiple of 32 (default 640)")
+    p.add_argument("--epochs", type=int, help="epochs (default 80)")
+    p.add_argument("--batch", type=int, help="clips per step on each process (default 4)")
+    p.add_argument("--weights", help="initial weights: transvisdrone .safetensors or YOLOv5 .pt")
+    p.add_argument("--config", help="YAML of TrainConfig fields (nested model/data/loss sections)")
+    p.add_argument("--device", help="cpu, cuda, 0 or 0,1 (default: CUDA if available)")
+    p.add_argument("--workers", type=int, help="data workers per process (default 2)")
+    p.add_argument("--seed", type=int, help="seed (default 0)")
+    p.add_argument("--out", default="runs/train", help="run folder (default runs/train)")
+    p.add_argument("--resume", metavar="RUN", help="continue the run in folder RUN from its last.ckpt")
+    p.set_defaults(func=run)
+
+
+def overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """Command-line values that were given, as nested TrainConfig keys."""
+    out: dict[str, Any] = {}
+    for key in ("epochs", "batch", "weights", "workers", "seed"):
+        if getattr(args, key) is not None:
+            out[key] = getattr(args, key)
+    if args.model is not None:
+        out.setdefault("model", {})["scale"] = args.model
+    if args.frames is not None:
+        out.setdefault("model", {})["num_frames"] = args.frames
+        out.setdefault("data", {})["num_frames"] = args.frames
+    if args.img is not None:
+        out.setdefault("data", {})["img_size"] = args.img
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..engine.distributed import cleanup_distributed, setup_distributed
+    from ..engine.train_config import load_train_config
+    from ..engine.trainer import Trainer
+    from ..errors import ConfigError
+
+    if not args.resume and not args.data:
+        raise ConfigError("--data DATA.yaml is required (or --resume RUN)")
+    values = overrides(args)
+    cfg = load_train_config(args.config, values)
+    dist = setup_distributed(args.device)
+    out = Path(args.resume or args.out)
+    try:
+        trainer = Trainer(cfg, args.data, out, dist, resume=bool(args.resume))
+        best = trainer.run()
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        cleanup_distributed()
+    if dist.is_main:
+        print(f"done: {best} (best validation AP50), run folder {out}")
+    return 0

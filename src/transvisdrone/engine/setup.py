@@ -1,0 +1,88 @@
+"""Building what a run needs: datasets, the model with its initial weights, the loaders."""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+from pathlib import Path
+
+import torch
+from torch.utils.data import DataLoader, DistributedSampler
+
+from ..anchors import label_sizes, refit_if_needed
+from ..data.dataset import ClipDataset, build_dataset, collate_clips
+from ..data.dataset_yaml import load_dataset_spec
+from ..errors import ConfigError, WeightsError
+from ..models import TransVisDrone, build_model
+from ..weights import load_matching, load_weights
+from ..yolov5_import import convert_yolov5
+from .train_config import TrainConfig
+
+
+def build_datasets(cfg: TrainConfig, data_yaml: str | Path) -> tuple[ClipDataset, ClipDataset | None]:
+    """The train split (augmented) and, when the YAML has one, the val split (letterbox only)."""
+    spec = load_dataset_spec(data_yaml)
+    train = build_dataset(data_yaml, "train", cfg.data, train=True)
+    if not spec.splits.get("val"):
+        return train, None
+    return train, build_dataset(data_yaml, "val", cfg.data, train=False)
+
+
+def initial_model(cfg: TrainConfig, train_set: ClipDataset, log: bool) -> TransVisDrone:
+    """The model for a new run: class names from the data, anchors refit if needed, initial weights."""
+    model_cfg = dataclasses.replace(cfg.model, num_classes=len(train_set.names), names=list(train_set.names))
+    if cfg.autoanchor:
+        sizes = label_sizes(train_set.videos, cfg.data.img_size)
+        anchors, before, after = refit_if_needed(sizes, model_cfg.anchors, cfg.loss.anchor_t, seed=cfg.seed)
+        if log:
+            note = f", refit by k-means to {after:.3f}" if anchors is not model_cfg.anchors else ""
+            print(f"anchors: best possible recall {before:.3f} on {len(sizes)} boxes{note}")
+        model_cfg.anchors = anchors
+    torch.manual_seed(cfg.seed)
+    model = build_model(model_cfg)
+    if cfg.weights:
+        counts = load_matching(model, initial_state(cfg.weights, model_cfg.num_frames), source=cfg.weights)
+        if log:
+            print(f"initial weights {cfg.weights}: {counts['loaded']} tensors loaded, "
+                  f"{counts['partial']} partly, {counts['skipped']} fresh")
+    return model
+
+
+def initial_state(path: str, num_frames: int) -> dict[str, torch.Tensor]:
+    """Tensors of a transvisdrone .safetensors file or an official YOLOv5 .pt checkpoint."""
+    if path.endswith(".pt"):
+        return convert_yolov5(path, num_frames)[1]
+    if path.endswith(".safetensors"):
+        return load_weights(path)[1]
+    raise WeightsError(f"{path}: initial weights must be a .safetensors file or a YOLOv5 .pt checkpoint")
+
+
+def train_loader(dataset: ClipDataset, cfg: TrainConfig, rank: int, world: int) -> DataLoader:
+    """Shuffled by a DistributedSampler (one shared seed; a single process is rank 0 of 1)."""
+    sampler = DistributedSampler(dataset, num_replicas=world, rank=rank, shuffle=True, seed=cfg.seed,
+                                 drop_last=True)
+    if len(dataset) < cfg.batch * world:
+        raise ConfigError(f"the train split has {len(dataset)} clips, fewer than one batch of "
+                          f"{cfg.batch} x {world} process(es)")
+    return DataLoader(dataset, batch_size=cfg.batch, sampler=sampler, num_workers=cfg.workers,
+                      collate_fn=collate_clips, drop_last=True, pin_memory=torch.cuda.is_available())
+
+
+def eval_loader(dataset: ClipDataset, cfg: TrainConfig) -> DataLoader:
+    return DataLoader(dataset, batch_size=cfg.batch, shuffle=False, num_workers=cfg.workers,
+                      collate_fn=collate_clips)
+
+
+def freeze_norm_layers(model: torch.nn.Module) -> None:
+    """BatchNorm in eval mode with frozen affine parameters (see `TrainConfig.freeze_norm`)."""
+    for m in model.modules():
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.eval()
+            for p in m.parameters():
+                p.requires_grad_(False)
+
+
+def warn_small_batch(cfg: TrainConfig, world: int) -> None:
+    if cfg.batch * world < 4 and not cfg.freeze_norm:
+        warnings.warn(f"a global batch of {cfg.batch * world} clips gives noisy BatchNorm statistics; "
+                      f"consider freeze_norm when fine-tuning", stacklevel=2)

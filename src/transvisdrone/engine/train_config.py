@@ -1,0 +1,107 @@
+"""The training recipe: defaults follow the authors' runs (reference-implementation.md, "Loss and training")."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ..config import ModelConfig, from_dict, load_yaml
+from ..data.config import DataConfig
+from ..errors import ConfigError
+from ..loss import LossConfig
+
+
+@dataclass
+class TrainConfig:
+    """Everything a run needs besides the data YAML; saved to the run folder as `config.yaml`.
+
+    Attributes:
+        epochs: Training epochs. batch: Clips per optimizer micro-step on each process.
+        nominal_batch: Gradients are accumulated to about this many clips per optimizer step,
+            and weight decay is scaled to it (YOLOv5's `nbs`).
+        lr0, lrf: Initial learning rate and final factor of the cosine schedule.
+        betas: Adam betas. weight_decay: On conv/linear weights only.
+        warmup_epochs, warmup_min_iters: Linear warm-up over max(epochs x batches, min iters) batches.
+        ema_decay: Weight EMA decay (0 disables). grad_clip: Max gradient norm (0 disables).
+        amp: Mixed precision on CUDA. seed: Seed of the model init and the data draws.
+        workers: DataLoader workers per process. val_every: Validate every k epochs.
+        autoanchor: Refit anchors by k-means when best possible recall < 0.98.
+        sync_bn: SyncBatchNorm under DDP. freeze_norm: Keep BatchNorm statistics and affine
+            parameters fixed (fine-tuning with small per-process batches).
+        max_bad_steps: Consecutive non-finite losses tolerated before stopping.
+        tensorboard: Also log to TensorBoard (needs the `tensorboard` package).
+        weights: Initial weights: a transvisdrone .safetensors, an official YOLOv5 .pt, or None.
+    """
+
+    epochs: int = 80
+    batch: int = 4
+    nominal_batch: int = 64
+    lr0: float = 3e-4
+    lrf: float = 0.12
+    betas: tuple[float, float] = (0.843, 0.999)
+    weight_decay: float = 3.6e-4
+    warmup_epochs: float = 2.0
+    warmup_min_iters: int = 1000
+    ema_decay: float = 0.9999
+    grad_clip: float = 10.0
+    amp: bool = True
+    seed: int = 0
+    workers: int = 2
+    val_every: int = 1
+    autoanchor: bool = True
+    sync_bn: bool = False
+    freeze_norm: bool = False
+    max_bad_steps: int = 10
+    tensorboard: bool = False
+    weights: str | None = None
+    model: ModelConfig = field(default_factory=ModelConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+
+    def __post_init__(self) -> None:
+        for name, cls in (("model", ModelConfig), ("data", DataConfig), ("loss", LossConfig)):
+            if isinstance(getattr(self, name), dict):
+                setattr(self, name, from_dict(cls, getattr(self, name)))
+        self.betas = tuple(self.betas)
+        if self.epochs < 1 or self.batch < 1:
+            raise ConfigError(f"epochs and batch must be >= 1, got {self.epochs}, {self.batch}")
+        if self.data.num_frames != self.model.num_frames:
+            raise ConfigError(f"data.num_frames ({self.data.num_frames}) must equal model.num_frames "
+                              f"({self.model.num_frames}): a clip of another length would be regrouped silently")
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(yaml.safe_dump(_plain(self.to_dict()), sort_keys=False))
+
+
+def _plain(value: Any) -> Any:
+    """Tuples -> lists, recursively, so the YAML stays plain."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
+    """Deep-merge `override` into a copy of `base` (mappings merge, other values replace)."""
+    out = dict(base)
+    for key, value in override.items():
+        out[key] = merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
+def load_train_config(path: str | Path | None, overrides: dict[str, Any]) -> TrainConfig:
+    """Defaults <- YAML file (optional) <- command-line overrides; unknown keys raise `ConfigError`."""
+    values = load_yaml(path) if path else {}
+    values = merge(values, overrides)
+    try:
+        return from_dict(TrainConfig, values)
+    except TypeError as err:
+        raise ConfigError(f"{path or 'config'}: {err}") from None

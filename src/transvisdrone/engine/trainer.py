@@ -1,0 +1,197 @@
+"""The training loop: one `Trainer` per process, rank 0 alone logging and checkpointing.
+
+A run folder holds `config.yaml`, `results.csv`, `last.ckpt` (every epoch, atomic), `best.safetensors`
+(EMA weights with the best validation AP50) and `results.png`. `Trainer(..., resume=True)` continues
+from `last.ckpt` with model, EMA, optimizer, scaler, epoch and RNG states.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from pathlib import Path
+
+import torch
+from torch.nn.parallel import DistributedDataParallel
+from tqdm import tqdm
+
+from ..config import ModelConfig
+from ..errors import TransVisDroneError
+from ..loss import YoloLoss
+from ..models import build_model
+from ..weights import save_weights
+from . import run_log
+from .checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
+from .distributed import DistInfo
+from .optim import ModelEMA, learning_rate, parameter_groups
+from .setup import build_datasets, eval_loader, freeze_norm_layers, initial_model, train_loader
+from .train_config import TrainConfig
+from .validate import validate
+
+
+class TrainingError(TransVisDroneError):
+    """Training cannot go on (e.g. the loss kept being non-finite)."""
+
+
+class Trainer:
+    """Train a TransVisDrone model on a data YAML into a run folder."""
+
+    def __init__(self, cfg: TrainConfig, data_yaml: str | Path | None, out_dir: str | Path, dist: DistInfo,
+                 resume: bool = False) -> None:
+        self.out, self.dist = Path(out_dir), dist
+        state = load_checkpoint(self.out / "last.ckpt") if resume else None
+        if state is not None:
+            cfg = TrainConfig(**{**state["train_config"], "epochs": cfg.epochs})
+            data_yaml = data_yaml or state["data_yaml"]
+        self.data_yaml = str(data_yaml)
+        self.cfg, self.device, self.log = cfg, dist.device, dist.is_main
+        self.train_set, self.val_set = build_datasets(cfg, data_yaml)
+        if state is None:
+            self.model = initial_model(cfg, self.train_set, self.log).to(self.device)
+        else:
+            self.model = build_model(ModelConfig.from_json(state["model_config"])).to(self.device)
+        self.world = dist.world_size
+        self.accumulate = max(round(cfg.nominal_batch / (cfg.batch * self.world)), 1)
+        decay = cfg.weight_decay * cfg.batch * self.world * self.accumulate / cfg.nominal_batch
+        if cfg.freeze_norm:
+            freeze_norm_layers(self.model)
+        self.optimizer = torch.optim.Adam(parameter_groups(self.model, decay), lr=cfg.lr0, betas=cfg.betas)
+        self.amp = cfg.amp and self.device.type == "cuda"
+        self.scaler = torch.amp.GradScaler("cuda", enabled=self.amp)
+        self.ema = ModelEMA(self.model, cfg.ema_decay) if cfg.ema_decay > 0 else None
+        mcfg = self.model.cfg
+        self.loss = YoloLoss(self.model.head.anchors, mcfg.strides, mcfg.num_classes, mcfg.num_frames,
+                             cfg.data.img_size, cfg.loss).to(self.device)
+        self.start_epoch, self.best_ap = 0, -1.0
+        if state is not None:
+            self._restore(state)
+        self.net = self.model
+        if self.world > 1:
+            if cfg.sync_bn and self.device.type == "cuda":
+                self.net = torch.nn.SyncBatchNorm.convert_sync_batchnorm(self.net)
+            self.net = DistributedDataParallel(self.net, device_ids=[self.device.index] if self.device.index
+                                               is not None else None)
+        self.loader = train_loader(self.train_set, cfg, dist.rank, self.world)
+        self.val_loader = eval_loader(self.val_set, cfg) if self.val_set is not None and self.log else None
+        self.warmup = max(round(cfg.warmup_epochs * len(self.loader)), cfg.warmup_min_iters)
+
+    def _restore(self, state: dict) -> None:
+        self.model.load_state_dict(state["model"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.scaler.load_state_dict(state["scaler"])
+        if self.ema is not None:
+            self.ema.load_state_dict(state["ema"])
+        self.start_epoch, self.best_ap = state["epoch"] + 1, state["best_ap"]
+        set_rng_state(state["rng"])
+        run_log.truncate_after(self.out / "results.csv", self.start_epoch)
+
+    def run(self) -> Path:
+        """Train the remaining epochs; returns the path of the best weights."""
+        if self.log:
+            self.out.mkdir(parents=True, exist_ok=True)
+            self.cfg.save(self.out / "config.yaml")
+        writer = self._tensorboard()
+        try:
+            for epoch in range(self.start_epoch, self.cfg.epochs):
+                row = self.train_epoch(epoch)
+                if self.log:
+                    self.end_epoch(epoch, row, writer)
+        except KeyboardInterrupt:
+            if self.log:
+                print(f"\ninterrupted: {self.out / 'last.ckpt'} holds the last finished epoch; "
+                      f"continue with --resume {self.out}")
+            raise
+        if self.log:
+            run_log.plot_results(self.out / "results.csv", self.out / "results.png")
+        return self.out / "best.safetensors"
+
+    def _tensorboard(self):
+        if not (self.cfg.tensorboard and self.log):
+            return None
+        from torch.utils.tensorboard import SummaryWriter
+
+        return SummaryWriter(str(self.out / "tensorboard"))
+
+    def train_epoch(self, epoch: int) -> dict:
+        """One pass over the train loader; returns the epoch's mean losses, lr and skipped steps."""
+        self.net.train()
+        if self.cfg.freeze_norm:
+            freeze_norm_layers(self.model)
+        self.loader.sampler.set_epoch(epoch)
+        self.train_set.set_epoch(epoch)
+        steps, start = len(self.loader), time.time()
+        sums, bad, skipped = torch.zeros(3), 0, 0
+        bar = tqdm(self.loader, total=steps, desc=f"epoch {epoch + 1}/{self.cfg.epochs}", disable=not self.log,
+                   dynamic_ncols=True)
+        self.optimizer.zero_grad(set_to_none=True)
+        for i, batch in enumerate(bar):
+            it = epoch * steps + i
+            lr = learning_rate(it, steps, self.cfg.epochs, self.cfg.lr0, self.cfg.lrf, self.warmup)
+            for group in self.optimizer.param_groups:
+                group["lr"] = lr
+            loss, parts = self.step_loss(batch)
+            if not torch.isfinite(loss):
+                bad, skipped = bad + 1, skipped + 1
+                self.optimizer.zero_grad(set_to_none=True)
+                warnings.warn(f"epoch {epoch + 1} step {i + 1}: non-finite loss, step skipped", stacklevel=2)
+                if bad >= self.cfg.max_bad_steps:
+                    raise TrainingError(f"{bad} non-finite losses in a row at epoch {epoch + 1}; stopped. "
+                                        f"{self.out / 'last.ckpt'} holds the last good epoch (try a lower lr0)")
+                continue
+            bad = 0
+            self.scaler.scale(loss * self.world).backward()  # DDP averages gradients over ranks
+            if (i + 1) % self.accumulate == 0 or i + 1 == steps:
+                self.optimizer_step()
+            sums += parts.cpu()
+            done = i + 1 - skipped
+            rate = (i + 1) * self.cfg.batch * self.model.num_frames / max(time.time() - start, 1e-9)
+            bar.set_postfix_str(f"box {sums[0] / max(done, 1):.4f} obj {sums[1] / max(done, 1):.4f} "
+                                f"cls {sums[2] / max(done, 1):.4f} lr {lr:.2e} {rate:.1f} img/s")
+        means = (sums / max(steps - skipped, 1)).tolist()
+        return {"epoch": epoch, "train/box": means[0], "train/obj": means[1], "train/cls": means[2], "lr": lr,
+                "skipped_steps": skipped, "seconds": round(time.time() - start, 2)}
+
+    def step_loss(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        clips = batch["clips"].to(self.device, non_blocking=True)
+        with torch.autocast(device_type=self.device.type, dtype=torch.float16, enabled=self.amp):
+            raw = self.net(clips)
+        return self.loss(raw, batch["targets"].to(self.device))
+
+    def optimizer_step(self) -> None:
+        self.scaler.unscale_(self.optimizer)
+        if self.cfg.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.cfg.grad_clip)
+        self.scaler.step(self.optimizer)
+        self.scaler.update()
+        self.optimizer.zero_grad(set_to_none=True)
+        if self.ema is not None:
+            self.ema.update(self.model)
+
+    def end_epoch(self, epoch: int, row: dict, writer) -> None:
+        """Validate, log the row, write `last.ckpt` and, on a new best AP50, `best.safetensors`."""
+        final = self.ema.module if self.ema is not None else self.model
+        last = epoch + 1 == self.cfg.epochs
+        if self.val_loader is not None and ((epoch + 1) % self.cfg.val_every == 0 or last):
+            metrics = validate(final, self.val_loader, self.device)
+            row.update({"val/ap50": metrics.ap50, "val/precision": metrics.precision, "val/recall": metrics.recall,
+                        "val/f1": metrics.f1})
+            print(f"epoch {epoch + 1}: val AP50 {metrics.ap50:.4f}  P {metrics.precision:.3f}  "
+                  f"R {metrics.recall:.3f}")
+        ap = row.get("val/ap50")
+        ap = -1.0 if ap is None or math.isnan(ap) else ap
+        if ap > self.best_ap or (self.val_loader is None):
+            self.best_ap = max(ap, self.best_ap)
+            save_weights(final, self.out / "best.safetensors", metadata={"epoch": str(epoch + 1)})
+        save_checkpoint(self.out / "last.ckpt", self.state(epoch))
+        run_log.append_row(self.out / "results.csv", row)
+        if writer is not None:
+            for key, value in row.items():
+                if isinstance(value, int | float) and key != "epoch":
+                    writer.add_scalar(key, value, epoch + 1)
+
+    def state(self, epoch: int) -> dict:
+        return {"epoch": epoch, "best_ap": self.best_ap, "model": self.model.state_dict(),
+                "model_config": self.model.cfg.to_json(), "optimizer": self.optimizer.state_dict(),
+                "scaler": self.scaler.state_dict(), "ema": self.ema.state_dict() if self.ema else None,
+                "rng": rng_state(), "train_config": self.cfg.to_dict(), "data_yaml": self.data_yaml}
