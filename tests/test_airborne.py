@@ -23,7 +23,8 @@ def image(flight: str, frame: int) -> str:
 
 def obj(flight: str, obj_id: str, frames: list[int] | range, ltwh: tuple, ranges: object = None,
         horizon: object = 1) -> list[dict]:
-    """Entities of one object; `ranges` / `horizon` are a constant or a function of the frame (None = unplanned)."""
+    """Entities of one object; `ranges` / `horizon` are a constant or a function of the frame
+    (`ranges` None = unplanned)."""
     def at(value: object, f: int) -> object:
         return value(f) if callable(value) else value
 
@@ -34,14 +35,16 @@ def obj(flight: str, obj_id: str, frames: list[int] | range, ltwh: tuple, ranges
 
 def groundtruth(frames: dict[str, int], objects: list[dict]) -> dict:
     """A groundtruth.json document: `frames` per flight, an empty entity where a frame has no object."""
-    samples = {f: {"metadata": {"fps": 10, "number_of_frames": n, "resolution": {"height": 2048, "width": 2448}},
-                   "entities": []} for f, n in frames.items()}
+    resolution = {"height": 2048, "width": 2448}
+    samples = {f: {"metadata": {"fps": 10, "number_of_frames": n, "resolution": resolution}, "entities": []}
+               for f, n in frames.items()}
     for entity in objects:
         samples[entity["flight_id"]]["entities"].append(entity)
     for flight, n in frames.items():
         used = {e["blob"]["frame"] for e in samples[flight]["entities"]}
-        samples[flight]["entities"] += [{"time": f * 100_000_000, "flight_id": flight, "img_name": image(flight, f),
-                                         "blob": {"frame": f}} for f in range(n) if f not in used]
+        samples[flight]["entities"] += [{"time": f * 100_000_000, "flight_id": flight,
+                                         "img_name": image(flight, f), "blob": {"frame": f}}
+                                        for f in range(n) if f not in used]
     return {"metadata": {}, "samples": samples}
 
 
@@ -74,7 +77,8 @@ def test_extended_iou_on_tiny_boxes() -> None:
     assert large[0, 0] == pytest.approx(0.04)
     gt = parse_groundtruth(groundtruth({"f": 2}, obj("f", "Drone1", [0], (100, 100, 5, 5), 200) +
                                        obj("f", "Airplane1", [1], (0, 0, 20, 20), 200)))
-    dets = parse_results(results([("f", 0, (104.5, 101.5, 2, 2), 0.9, 1), ("f", 1, (8, 8, 4, 4), 0.9, 2)]), gt)
+    dets = parse_results(results([("f", 0, (104.5, 101.5, 2, 2), 0.9, 1), ("f", 1, (8, 8, 4, 4), 0.9, 2)]),
+                         gt)
     matches = match_detections(gt, dets)
     assert list(zip(matches.pair_row.tolist(), matches.pair_detection.tolist(), strict=True)) == [(0, 0)]
     assert not matches.false_positive.any()  # 0.04 >= 0.02 is not "no match" either
@@ -82,7 +86,8 @@ def test_extended_iou_on_tiny_boxes() -> None:
 
 def test_encounter_gaps_ranges_and_horizon() -> None:
     objects = (
-        obj("f", "Airplane1", [f for f in range(50) if f not in (20, 21)], (0, 0, 30, 30), lambda f: 600 - 8 * f)
+        obj("f", "Airplane1", [f for f in range(50) if f not in (20, 21)], (0, 0, 30, 30),
+            lambda f: 600 - 8 * f)
         + obj("f", "Airplane2", [f for f in range(70) if f not in (30, 31, 32)], (100, 0, 30, 30), 320, -1)
         + obj("f", "Helicopter1", range(40), (200, 0, 30, 30), lambda f: 400 + f)  # never within 330 m
         + obj("f", "Airplane3", range(60), (300, 0, 30, 30), lambda f: 900 - 10 * f, lambda f: f % 2 * 2 - 1)
@@ -93,11 +98,12 @@ def test_encounter_gaps_ranges_and_horizon() -> None:
     assert {k: (len(e.rows), e.valid) for k, e in found.items()} == {
         ("Airplane1", 0): (48, True), ("Airplane2", 0): (30, True), ("Airplane2", 33): (37, True),
         ("Helicopter1", 0): (40, False), ("Airplane3", 20): (40, True)}  # rows beyond 700 m (f < 20) left out
-    assert [found["Airplane1", 0].horizon, found["Airplane2", 33].horizon, found["Airplane3", 20].horizon] == [
-        "above", "below", "mixed"]
+    horizons = [found["Airplane1", 0].horizon, found["Airplane2", 33].horizon, found["Airplane3", 20].horizon]
+    assert horizons == ["above", "below", "mixed"]
     report = evaluate_airborne(gt, parse_results([], gt))
     assert (report["encounters_found"], report["encounters"], report["edr"]) == (5, 4, 0.0)
-    assert {h: g["encounters"] for h, g in report["by_horizon"].items()} == {"below": 2, "mixed": 1, "above": 1}
+    by_horizon = {h: g["encounters"] for h, g in report["by_horizon"].items()}
+    assert by_horizon == {"below": 2, "mixed": 1, "above": 1}
     assert report["afdr_max_range_m"] == 700 and report["fppi"] == 0.0  # Airplane3 enters at 700 m
 
 
@@ -187,7 +193,8 @@ def test_score_sweep() -> None:
     assert [s["edr"] for s in sweep] == [1.0, 1.0, 0.0]
     assert [s["false_positives"] for s in sweep] == [1, 0, 0]
     assert "encounter_list" not in sweep[0]
-    assert sweep[1] == {k: v for k, v in evaluate_airborne(gt, dets, min_score=0.5).items() if k != "encounter_list"}
+    single = evaluate_airborne(gt, dets, min_score=0.5)
+    assert sweep[1] == {k: v for k, v in single.items() if k != "encounter_list"}
 
 
 def test_files_and_bad_input(tmp_path) -> None:
@@ -202,9 +209,11 @@ def test_files_and_bad_input(tmp_path) -> None:
     with pytest.raises(DataError, match="'nowhere.png' is not in the ground truth"):
         parse_results([{"img_name": "nowhere.png", "detections": []}], gt)
     with pytest.raises(DataError, match=r"detections\[0\].*missing track_id \(without a tracker"):
-        parse_results([{"img_name": image("f", 0), "detections": [{"x": 1, "y": 1, "w": 2, "h": 2, "s": 1}]}], gt)
+        no_track = {"x": 1, "y": 1, "w": 2, "h": 2, "s": 1}
+        parse_results([{"img_name": image("f", 0), "detections": [no_track]}], gt)
     with pytest.raises(DataError, match=r"entities\[0\]: object 'A' needs bb"):
-        parse_groundtruth({"samples": {"f": {"entities": [{"img_name": "a", "id": "A", "blob": {"frame": 0}}]}}})
+        no_box = {"img_name": "a", "id": "A", "blob": {"frame": 0}}
+        parse_groundtruth({"samples": {"f": {"entities": [no_box]}}})
     with pytest.raises(DataError, match="expected"):
         parse_groundtruth({"metadata": {}})
     res_path.write_text("[{")

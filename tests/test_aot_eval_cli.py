@@ -18,7 +18,8 @@ def _write_files(folder: Path) -> tuple[Path, Path]:
     for f in range(40):
         base = {"time": f * 100_000_000, "flight_id": "f1", "img_name": f"f1_{f:04d}.png"}
         entities.append({**base, "id": "Airplane1", "bb": [100, 100, 30, 30],
-                         "blob": {"frame": f, "range_distance_m": 500 - 5 * f}, "labels": {"is_above_horizon": -1}})
+                         "blob": {"frame": f, "range_distance_m": 500 - 5 * f},
+                         "labels": {"is_above_horizon": -1}})
         entities.append({**base, "id": "Bird1", "bb": [600, 600, 12, 12],
                          "blob": {"frame": f, "range_distance_m": None}, "labels": {"is_above_horizon": 1}})
     gt = {"metadata": {}, "samples": {"f1": {"metadata": {"fps": 10}, "entities": entities}}}
@@ -38,7 +39,8 @@ def test_aot_eval_prints_table_and_writes_json(tmp_path: Path, capsys: pytest.Ca
     out = tmp_path / "report" / "aot.json"
     assert main(["aot-eval", "--gt", str(gt_path), "--results", str(res_path), "--json-out", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "FPPI  0.025000  (1 false positives / 40 images)" in printed  # the frame-3 box; the bird's is no FP
+    # the frame-3 box is the one false positive: the box on the bird is none
+    assert "FPPI  0.025000  (1 false positives / 40 images)" in printed
     assert "HFAR  30.000 per flight hour" in printed  # 1 track / (1 flight x 2 min = 1/30 h)
     assert "AFDR  1.000  (40 / 40 planned objects within 500 m)" in printed
     assert "below horizon" in printed and "1 = 1.000" in printed

@@ -13,7 +13,11 @@ from transvisdrone.metrics import FramePredictions, FrameTruth, evaluate
 from transvisdrone.metrics_curves import save_curves
 from transvisdrone.metrics_encounters import encounter_rate
 from transvisdrone.metrics_legacy import legacy_published_ap
-from transvisdrone.predictions_file import read_predictions_file, score_predictions_file, write_predictions_file
+from transvisdrone.predictions_file import (
+    read_predictions_file,
+    score_predictions_file,
+    write_predictions_file,
+)
 
 BOX = [0.0, 0.0, 10.0, 10.0]
 NO_BOXES = np.zeros((0, 4))
@@ -164,9 +168,9 @@ def test_encounter_rate_without_range() -> None:
     # every 4th frame scored at 10 fps (3 s = 30 frames); target 1 missed at frame 40, target 2 always hit
     frames = range(0, 100, 4)
     truths = [FrameTruth("v", f, [BOX, [50, 50, 60, 60]], [0, 0], [1, 2]) for f in frames]
-    predictions = [preds(f, [BOX, [50, 50, 60, 60]] if f != 40 else [[50, 50, 60, 60]],
-                         [0.9, 0.8] if f != 40 else [0.8], track_ids=[5, 6 if f < 60 else 7] if f != 40 else [6])
-                   for f in frames]
+    second = [50, 50, 60, 60]
+    predictions = [preds(f, [BOX, second], [0.9, 0.8], track_ids=[5, 6 if f < 60 else 7]) if f != 40
+                   else preds(f, [second], [0.8], track_ids=[6]) for f in frames]
     rate = encounter_rate(truths, predictions, fps=10, conf_threshold=0.5)
     by_target = {t.target_id: t for t in rate.targets}
     assert by_target[1].longest_run_frames == 96 - 44 + 1  # frames 44..96; 0..36 spans only 37
@@ -197,7 +201,8 @@ def _random_dataset(seed: int, frames: int = 60, classes: int = 2) -> tuple[list
         jitter = rng.normal(0, 4, (len(boxes), 4))
         dup = rng.random(len(boxes)) < 0.2
         noise = rng.uniform(0, 200, (rng.integers(0, 3), 2))
-        pred_boxes = np.concatenate([boxes[hit] + jitter[hit], boxes[dup] + 2, np.hstack([noise, noise + 15])])
+        false_boxes = np.hstack([noise, noise + 15])
+        pred_boxes = np.concatenate([boxes[hit] + jitter[hit], boxes[dup] + 2, false_boxes])
         pred_boxes[:, 2:] = np.maximum(pred_boxes[:, 2:], pred_boxes[:, :2] + 1)
         pred_classes = np.concatenate([truths[-1].classes[hit], truths[-1].classes[dup],
                                        rng.integers(0, classes, len(noise))])
@@ -250,8 +255,8 @@ def test_coco_ap_matches_pycocotools(seed: int, capsys: pytest.CaptureFixture) -
     coco.dataset = {"images": [{"id": t.frame} for t in truths], "annotations": annotations,
                     "categories": [{"id": 0}, {"id": 1}]}
     coco.createIndex()
-    detections = coco.loadRes([{"image_id": p.frame, "category_id": int(c), "bbox": _xywh(b), "score": float(s)}
-                               for p in predictions
+    detections = coco.loadRes([{"image_id": p.frame, "category_id": int(c), "bbox": _xywh(b),
+                                "score": float(s)} for p in predictions
                                for b, c, s in zip(p.boxes_xyxy.tolist(), p.classes, p.scores, strict=True)])
     evaluator = COCOeval(coco, detections, "bbox")
     evaluator.params.maxDets = [1, 10, 1000]  # keep every prediction

@@ -25,8 +25,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .airborne_encounters import (HORIZON_NAMES, Encounter, EncounterDetection, detect_encounter, find_encounters,
-                                  pairs_by_encounter)
+from .airborne_encounters import (
+    HORIZON_NAMES,
+    Encounter,
+    EncounterDetection,
+    detect_encounter,
+    find_encounters,
+    pairs_by_encounter,
+)
 from .airborne_io import AotDetections, AotGroundTruth, load_groundtruth, load_results
 from .airborne_match import AotMatches, keep_detections, match_detections
 from .errors import ConfigError
@@ -43,7 +49,8 @@ def _rate(detected: int, total: int) -> float | None:
 
 def _encounter_entry(encounter: Encounter, by_detection: EncounterDetection,
                      by_tracking: EncounterDetection) -> dict[str, object]:
-    return {"flight": encounter.flight, "object": encounter.object_id, "first_frame": int(encounter.frames[0]),
+    return {"flight": encounter.flight, "object": encounter.object_id,
+            "first_frame": int(encounter.frames[0]),
             "last_frame": int(encounter.frames[-1]), "rows": len(encounter.rows),
             "min_range_m": float(encounter.ranges_m.min()), "max_range_m": float(encounter.ranges_m.max()),
             "horizon": encounter.horizon, "detected": by_tracking.detected,
@@ -79,7 +86,8 @@ def _summarise(gt: AotGroundTruth, dets: AotDetections, matches: AotMatches, enc
     afdr_rows = np.zeros(len(gt.row_image), dtype=bool)
     if max_range is not None:
         afdr_rows = (gt.row_range_m >= 0) & (gt.row_range_m <= max_range)  # NaN (unplanned) compares False
-    pairs = pairs_by_encounter(valid, len(gt.row_image), pair_row, dets.track[matches.pair_detection[pair_kept]])
+    pair_track = dets.track[matches.pair_detection[pair_kept]]
+    pairs = pairs_by_encounter(valid, len(gt.row_image), pair_row, pair_track)
     entries = [_encounter_entry(e, *detect_encounter(e, *p)) for e, p in zip(valid, pairs, strict=True)]
     afdr_matched = int(row_matched[afdr_rows].sum())
     return {

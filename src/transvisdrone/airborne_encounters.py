@@ -95,7 +95,8 @@ def find_encounters(gt: AotGroundTruth) -> list[Encounter]:
 
 
 def _windowed(hits: np.ndarray) -> np.ndarray:
-    """Array[R] float: share of hits in the `WINDOW` rows ending at each row, 0 before the first full window."""
+    """Array[R] float: share of hits in the `WINDOW` rows ending at each row (0 before the first
+    full window)."""
     csum = np.concatenate(([0.0], np.cumsum(hits, dtype=np.float64)))
     out = np.zeros(len(hits))
     out[WINDOW - 1:] = (csum[WINDOW:] - csum[:-WINDOW]) / WINDOW
@@ -134,7 +135,8 @@ def pairs_by_encounter(encounters: list[Encounter], num_rows: int, pair_row: np.
     owner = encounter_of[pair_row]
     order = np.argsort(owner, kind="stable")
     bounds = np.searchsorted(owner[order], np.arange(len(encounters) + 1))
-    return [(position[pair_row[order[a:b]]], pair_track[order[a:b]]) for a, b in zip(bounds[:-1], bounds[1:])]
+    return [(position[pair_row[order[a:b]]], pair_track[order[a:b]])
+            for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
 
 
 def detect_encounter(encounter: Encounter, positions: np.ndarray,

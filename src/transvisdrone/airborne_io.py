@@ -143,11 +143,13 @@ def parse_groundtruth(document: object, source: str = "groundtruth") -> AotGroun
                 rows.append((images[name], objects.setdefault(key, len(objects)), *obj[1:]))
     n = len(rows)
     return AotGroundTruth(
-        flights=[str(k) for k in samples], image_names=list(images), image_flight=np.array(image_flight, np.int64),
+        flights=[str(k) for k in samples], image_names=list(images),
+        image_flight=np.array(image_flight, np.int64),
         image_frame=np.array(image_frame, np.int64), row_image=np.array([r[0] for r in rows], np.int64),
         row_object=np.array([r[1] for r in rows], np.int64),
         row_box_ltwh=np.array([r[2] for r in rows], np.float64).reshape(n, 4),
-        row_range_m=np.array([r[3] for r in rows], np.float64), row_horizon=np.array([r[4] for r in rows], np.int64),
+        row_range_m=np.array([r[3] for r in rows], np.float64),
+        row_horizon=np.array([r[4] for r in rows], np.int64),
         objects=list(objects))
 
 
@@ -157,7 +159,8 @@ def _detection(det: object, where: str) -> tuple[list[float], float, object]:
         raise DataError(f"{where}: expected an object")
     missing = [k for k in ("x", "y", "w", "h", "s", "track_id") if k not in det]
     if missing:
-        hint = " (without a tracker, use the detection's rank n as its track_id)" if "track_id" in missing else ""
+        no_track = "track_id" in missing
+        hint = " (without a tracker, use the detection's rank n as its track_id)" if no_track else ""
         raise DataError(f"{where}: missing {', '.join(missing)}{hint}")
     x, y, w, h, s = (_number(det[k], where, k) for k in ("x", "y", "w", "h", "s"))
     track = det["track_id"]

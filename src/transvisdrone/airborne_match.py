@@ -42,7 +42,8 @@ def extend_to_area(box_ltwh: np.ndarray, min_area: float = MIN_OBJECT_AREA) -> n
     return out
 
 
-def extended_iou(object_ltwh: np.ndarray, detection_ltwh: np.ndarray, min_area: float = MIN_OBJECT_AREA) -> np.ndarray:
+def extended_iou(object_ltwh: np.ndarray, detection_ltwh: np.ndarray,
+                 min_area: float = MIN_OBJECT_AREA) -> np.ndarray:
     """The challenge's IoU: an object box under `min_area` is extended to it (`extend_to_area`),
     and so is a detection under `min_area` compared with such an object; nothing is extended for
     larger objects.
@@ -101,7 +102,8 @@ def match_detections(gt: AotGroundTruth, dets: AotDetections) -> AotMatches:
                       np.concatenate(pair_det) if pair_det else empty)
 
 
-def keep_detections(gt: AotGroundTruth, dets: AotDetections, min_score: float, min_track_len: int) -> np.ndarray:
+def keep_detections(gt: AotGroundTruth, dets: AotDetections, min_score: float,
+                    min_track_len: int) -> np.ndarray:
     """Array[D] bool: score >= `min_score` first; then, when `min_track_len` L > 0, only the
     detections whose frame minus their track's first (kept) frame, plus 1, is >= L."""
     keep = dets.score >= min_score

@@ -80,8 +80,9 @@ class Metrics:
 
     `conf_best_f1` is None when there is no target or no prediction. Without any prediction,
     precision, recall, F1 and FPPI are 0 (nothing kept); without any target, AP, precision,
-    recall, F1 and FPPI are None (undefined). `recall_by_size` maps each `SIZE_BINS` name to the recall of the targets of
-    that size at `conf_best_f1` (None for an empty bin); the bin `>64` holds sides >= 64 px.
+    recall, F1 and FPPI are None (undefined). `recall_by_size` maps each `SIZE_BINS` name to the
+    recall of the targets of that size at `conf_best_f1` (None for an empty bin); the bin `>64`
+    holds sides >= 64 px.
     """
 
     ap50: float | None
@@ -104,8 +105,9 @@ class Metrics:
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready dict of every field but the curves; `per_class` is keyed by str(class id)."""
-        scalars = ("ap50", "ap50_all_point", "ap50_coco", "ap50_95", "precision", "recall", "f1", "conf_best_f1",
-                   "fppi", "frames", "targets", "predictions", "iou_threshold", "recall_by_size", "targets_by_size")
+        scalars = ("ap50", "ap50_all_point", "ap50_coco", "ap50_95", "precision", "recall", "f1",
+                   "conf_best_f1", "fppi", "frames", "targets", "predictions", "iou_threshold",
+                   "recall_by_size", "targets_by_size")
         out: dict[str, object] = {k: getattr(self, k) for k in scalars}
         out["per_class"] = {str(c): m.to_dict() for c, m in sorted(self.per_class.items())}
         return out
@@ -134,8 +136,8 @@ def pool_matches(pairs: Sequence[tuple[FrameTruth, FramePredictions]], iou_thres
     thresholds = np.concatenate(([iou_threshold], COCO_IOU_THRESHOLDS))
     scores, classes, tps, gt_classes, gt_sizes, gt_scores = [], [], [], [], [], []
     for truth, pred in pairs:
-        tp, gt_match = match_frame(truth.boxes_xyxy, truth.classes, pred.boxes_xyxy, pred.scores, pred.classes,
-                                   thresholds)
+        tp, gt_match = match_frame(truth.boxes_xyxy, truth.classes, pred.boxes_xyxy, pred.scores,
+                                   pred.classes, thresholds)
         matched = gt_match[:, 0]
         gt_score = np.full(len(matched), -np.inf)
         gt_score[matched >= 0] = pred.scores[matched[matched >= 0]]
@@ -145,7 +147,8 @@ def pool_matches(pairs: Sequence[tuple[FrameTruth, FramePredictions]], iou_thres
     all_scores = np.concatenate(scores)
     order = np.argsort(-all_scores, kind="stable")
     return _Pooled(all_scores[order], np.concatenate(classes)[order], np.concatenate(tps)[order],
-                   np.concatenate(gt_classes), np.concatenate(gt_sizes), np.concatenate(gt_scores), len(pairs))
+                   np.concatenate(gt_classes), np.concatenate(gt_sizes), np.concatenate(gt_scores),
+                   len(pairs))
 
 
 def _class_ap(tp: np.ndarray, num_targets: int) -> tuple[float, float, float, float]:
@@ -196,10 +199,10 @@ def _sweep(pooled: _Pooled, with_targets: list[int]) -> tuple[Curves, dict[int, 
     points = {}
     for c in with_targets:
         sel = pooled.classes == c
-        points[c] = _operating_points(pooled.tp[sel, 0], pooled.scores[sel], int((pooled.gt_classes == c).sum()),
-                                      confidence)
-    means = [np.mean([points[c][i] for c in with_targets], axis=0) if with_targets else np.zeros(len(confidence))
-             for i in range(3)]
+        num_targets = int((pooled.gt_classes == c).sum())
+        points[c] = _operating_points(pooled.tp[sel, 0], pooled.scores[sel], num_targets, confidence)
+    means = [np.mean([points[c][i] for c in with_targets], axis=0) if with_targets
+             else np.zeros(len(confidence)) for i in range(3)]
     kept = np.searchsorted(-pooled.scores, -confidence, side="right")
     fppi = np.concatenate(([0.0], np.cumsum(~pooled.tp[:, 0], dtype=np.float64)))[kept] / pooled.frames
     return Curves(confidence, *means, fppi=fppi), points

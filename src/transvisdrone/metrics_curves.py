@@ -49,7 +49,8 @@ def save_curves(metrics: Metrics, folder: str | Path) -> list[Path]:
     fig, ax = _new_axes("confidence", "F1 (mean over classes)", f"F1 vs confidence ({iou})")
     ax.plot(curves.confidence, curves.f1)
     if metrics.conf_best_f1 is not None:
-        ax.axvline(metrics.conf_best_f1, ls="--", c="grey", label=f"best F1 {metrics.f1:.3f} at {metrics.conf_best_f1:.3f}")
+        ax.axvline(metrics.conf_best_f1, ls="--", c="grey",
+                   label=f"best F1 {metrics.f1:.3f} at {metrics.conf_best_f1:.3f}")
         ax.legend(loc="lower center")
     ax.set(xlim=(0, 1), ylim=(0, 1.02))
     paths.append(folder / "f1_curve.png")

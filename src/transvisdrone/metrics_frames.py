@@ -20,8 +20,8 @@ def _array(value: object, dtype: type, shape_tail: tuple[int, ...], length: int 
     if array.size == 0:
         array = array.reshape((0, *shape_tail))
     if array.ndim != 1 + len(shape_tail) or array.shape[1:] != shape_tail:
-        raise DataError(f"{where}: {what} has shape {array.shape}, expected (N, {', '.join(map(str, shape_tail))})"
-                        if shape_tail else f"{where}: {what} has shape {array.shape}, expected (N,)")
+        expected = ", ".join(["N", *map(str, shape_tail)])
+        raise DataError(f"{where}: {what} has shape {array.shape}, expected ({expected})")
     if length is not None and len(array) != length:
         raise DataError(f"{where}: {what} has {len(array)} entries but there are {length} boxes")
     if np.issubdtype(array.dtype, np.floating) and not np.isfinite(array).all():
@@ -112,7 +112,8 @@ class FramePredictions:
 
 def empty_predictions(truth: FrameTruth) -> FramePredictions:
     """No detections on `truth`'s frame."""
-    return FramePredictions(truth.video, truth.frame, np.zeros((0, 4)), np.zeros(0), np.zeros(0, dtype=np.int64))
+    return FramePredictions(truth.video, truth.frame, np.zeros((0, 4)), np.zeros(0),
+                            np.zeros(0, dtype=np.int64))
 
 
 def pair_frames(truths: Sequence[FrameTruth],
@@ -133,7 +134,8 @@ def pair_frames(truths: Sequence[FrameTruth],
     preds: dict[tuple[str, int], FramePredictions] = {}
     for pred in predictions:
         if pred.key not in by_key:
-            raise DataError(f"video {pred.video!r} frame {pred.frame}: predictions for a frame without ground truth"
+            raise DataError(f"video {pred.video!r} frame {pred.frame}: predictions for a frame without"
+                            " ground truth"
                             " (every scored frame needs a FrameTruth, empty when it has no target)")
         if pred.key in preds:
             raise DataError(f"video {pred.video!r} frame {pred.frame}: predictions given twice")

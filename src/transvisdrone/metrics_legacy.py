@@ -56,7 +56,8 @@ def _published_ap(recall: np.ndarray, precision: np.ndarray) -> float:
     return float(np.trapezoid(np.interp(x, mrec, mpre), x))
 
 
-def legacy_published_ap(truths: Sequence[FrameTruth], predictions: Iterable[FramePredictions]) -> dict[str, object]:
+def legacy_published_ap(truths: Sequence[FrameTruth],
+                        predictions: Iterable[FramePredictions]) -> dict[str, object]:
     """AP50 and AP50:95 as the published code would have printed them (see the module docstring).
 
     Args:
@@ -90,7 +91,9 @@ def legacy_published_ap(truths: Sequence[FrameTruth], predictions: Iterable[Fram
         if sel.any():
             ctp = np.cumsum(tp[sel], axis=0, dtype=np.float64)
             precision = ctp / np.arange(1, len(ctp) + 1)[:, None]
-            aps = np.array([_published_ap(ctp[:, k] / n_targets, precision[:, k]) for k in range(tp.shape[1])])
+            aps = np.array([_published_ap(ctp[:, k] / n_targets, precision[:, k])
+                            for k in range(tp.shape[1])])
         per_class[str(int(c))] = {"ap50": float(aps[0]), "ap50_95": float(aps.mean())}
-    mean = {k: float(np.mean([v[k] for v in per_class.values()])) if per_class else None for k in ("ap50", "ap50_95")}
+    mean = {k: float(np.mean([v[k] for v in per_class.values()])) if per_class else None
+            for k in ("ap50", "ap50_95")}
     return {**mean, "targets_counted": len(targets), "per_class": per_class}

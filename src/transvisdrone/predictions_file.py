@@ -51,10 +51,13 @@ class PredictionsFile:
 
 
 def _open(path: Path, mode: str) -> IO[str]:
-    return gzip.open(path, mode + "t", encoding="utf-8") if path.suffix == ".gz" else open(path, mode, encoding="utf-8")
+    if path.suffix == ".gz":
+        return gzip.open(path, mode + "t", encoding="utf-8")
+    return open(path, mode, encoding="utf-8")
 
 
-def write_predictions_file(path: str | Path, truths: Sequence[FrameTruth], predictions: Iterable[FramePredictions],
+def write_predictions_file(path: str | Path, truths: Sequence[FrameTruth],
+                           predictions: Iterable[FramePredictions],
                            fps: Mapping[str, float] | None = None) -> Path:
     """Write the scored frames with their detections (see the module docstring for the format).
 
@@ -104,7 +107,8 @@ def _load(path: Path) -> dict:
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise DataError(f"{path}: not a predictions file (expected an object with \"format\": \"{FORMAT}\")")
     if document.get("version") != VERSION:
-        raise DataError(f"{path}: predictions file version {document.get('version')!r}, this reader knows {VERSION}")
+        raise DataError(f"{path}: predictions file version {document.get('version')!r}, this reader"
+                        f" knows {VERSION}")
     if not isinstance(document.get("frames"), list):
         raise DataError(f"{path}: \"frames\" must be a list")
     return document
@@ -120,7 +124,8 @@ def _frame(entry: object, where: str) -> tuple[FrameTruth, FramePredictions]:
         raise DataError(f"{where}: missing {', '.join(missing)}")
     try:
         video, frame = str(entry["video"]), int(entry["frame"])
-        truth = FrameTruth(video, frame, entry["gt_boxes_xyxy"], entry["gt_classes"], entry.get("gt_target_ids"))
+        truth = FrameTruth(video, frame, entry["gt_boxes_xyxy"], entry["gt_classes"],
+                           entry.get("gt_target_ids"))
         pred = FramePredictions(video, frame, entry["boxes_xyxy"], entry["scores"], entry["classes"],
                                 entry.get("track_ids"))
     except (TypeError, ValueError, DataError) as err:

@@ -9,11 +9,14 @@ from pathlib import Path
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(name, help="AOT challenge metrics (EDR, HFAR, FPPI, AFDR) of a results.json",
-                              description="Score AOT detections against groundtruth.json as the challenge did.")
+                              description="Score AOT detections against groundtruth.json as the "
+                                          "challenge did.")
     p.add_argument("--gt", required=True, type=Path, help="the challenge's groundtruth.json (or .json.gz)")
     p.add_argument("--results", required=True, type=Path,
-                   help="results.json: [{img_name, detections: [{x, y, w, h, s, track_id}]}], (x, y) = box centre")
-    p.add_argument("--min-score", type=float, default=0.0, help="drop detections scored below this (default 0)")
+                   help="results.json: [{img_name, detections: [{x, y, w, h, s, track_id}]}], "
+                        "(x, y) = box centre")
+    p.add_argument("--min-score", type=float, default=0.0,
+                   help="drop detections scored below this (default 0)")
     p.add_argument("--min-track-len", type=int, default=0,
                    help="keep a detection only once its track is this many frames old (default 0: off)")
     p.add_argument("--json-out", type=Path, help="also write the full report, with every encounter, as JSON")
@@ -29,9 +32,12 @@ def format_report(report: dict) -> str:
     lines = [
         f"AOT metrics at min score {report['min_score']:g}, min track length {report['min_track_len']}",
         f"  flights {report['flights']}, images {report['images']}, detections kept {report['detections']}",
-        f"  FPPI  {_fmt(report['fppi'], 6)}  ({report['false_positives']} false positives / {report['images']} images)",
-        f"  HFAR  {_fmt(report['hfar'], 3)} per flight hour  ({report['false_tracks']} tracks with a false positive)",
-        f"  AFDR  {_fmt(report['afdr'])}  ({report['afdr_matched']} / {report['afdr_objects']} planned objects"
+        f"  FPPI  {_fmt(report['fppi'], 6)}  ({report['false_positives']} false positives"
+        f" / {report['images']} images)",
+        f"  HFAR  {_fmt(report['hfar'], 3)} per flight hour  ({report['false_tracks']} tracks"
+        " with a false positive)",
+        f"  AFDR  {_fmt(report['afdr'])}  ({report['afdr_matched']} / {report['afdr_objects']}"
+        " planned objects"
         f" within {_fmt(report['afdr_max_range_m'], 0)} m)",
         "",
         f"  {'encounters':<16}{'valid':>6}{'EDR (tracking)':>18}{'EDR (detection)':>19}",
