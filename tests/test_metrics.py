@@ -109,6 +109,11 @@ def test_recall_by_size_bins_by_longer_side_at_best_f1() -> None:
     m = evaluate([truth(0, boxes)], [preds(0, [boxes[1], boxes[3]], [0.9, 0.8])])
     assert m.targets_by_size == {"<16": 1, "16-32": 1, "32-64": 1, ">64": 1}
     assert m.recall_by_size == {"<16": 0.0, "16-32": 1.0, "32-64": 0.0, ">64": 1.0}
+    assert m.per_class[0].recall_by_size == m.recall_by_size
+    # per class: a missed 20 px target of class 1 shows in its own bins and halves the overall 16-32
+    m = evaluate([truth(0, [*boxes, [900, 0, 920, 20]], [0, 0, 0, 0, 1])], [preds(0, [boxes[1]], [0.9])])
+    assert m.per_class[1].recall_by_size == {"<16": None, "16-32": 0.0, "32-64": None, ">64": None}
+    assert m.recall_by_size["16-32"] == 0.5
 
 
 def test_degenerate_datasets() -> None:

@@ -93,7 +93,8 @@ def _summarise(gt: AotGroundTruth, dets: AotDetections, matches: AotMatches, enc
     return {
         "min_score": float(min_score), "min_track_len": int(min_track_len),
         "flights": len(gt.flights), "images": len(gt.image_names), "detections": int(keep.sum()),
-        "false_positives": int(false_positive.sum()), "fppi": false_positive.sum() / len(gt.image_names),
+        "false_positives": int(false_positive.sum()),
+        "fppi": float(false_positive.sum() / len(gt.image_names)),
         "false_tracks": false_tracks, "hfar": false_tracks / (len(gt.flights) * FLIGHT_HOURS),
         "afdr": _rate(afdr_matched, int(afdr_rows.sum())), "afdr_matched": afdr_matched,
         "afdr_objects": int(afdr_rows.sum()), "afdr_max_range_m": max_range,

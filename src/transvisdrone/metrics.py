@@ -36,8 +36,9 @@ class ClassMetrics:
     """Metrics of one class. AP and precision / recall / F1 are None when the class has no target.
 
     The precision / recall / F1 are taken at the dataset-wide best-F1 confidence
-    (`Metrics.conf_best_f1`), not at a per-class one. `pr_precision` / `pr_recall` are
-    Array[N] float, the curve at the matching IoU after each of the class's N predictions.
+    (`Metrics.conf_best_f1`), not at a per-class one, and so is `recall_by_size` (see
+    `Metrics`). `pr_precision` / `pr_recall` are Array[N] float, the curve at the matching IoU
+    after each of the class's N predictions (empty for a class without targets).
     """
 
     class_id: int
@@ -50,13 +51,14 @@ class ClassMetrics:
     precision: float | None
     recall: float | None
     f1: float | None
+    recall_by_size: dict[str, float | None]
     pr_precision: np.ndarray = field(repr=False)
     pr_recall: np.ndarray = field(repr=False)
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready dict (the curve is left out)."""
         return {k: getattr(self, k) for k in ("targets", "predictions", "ap50", "ap50_all_point", "ap50_coco",
-                                              "ap50_95", "precision", "recall", "f1")}
+                                              "ap50_95", "precision", "recall", "f1", "recall_by_size")}
 
 
 @dataclass
@@ -177,13 +179,16 @@ def _operating_points(tp: np.ndarray, scores: np.ndarray, num_targets: int,
     return precision, recall, f1
 
 
-def _size_recall(pooled: _Pooled, conf: float | None) -> tuple[dict[str, float | None], dict[str, int]]:
-    """Recall per `SIZE_BINS` bin at confidence `conf` (nothing recalled when None), and bin counts."""
-    recalled = pooled.gt_match_score >= (np.inf if conf is None else conf)
+def _size_recall(pooled: _Pooled, conf: float | None,
+                 targets: np.ndarray | slice = slice(None)) -> tuple[dict[str, float | None], dict[str, int]]:
+    """Recall per `SIZE_BINS` bin at confidence `conf` (nothing recalled when None), and bin counts,
+    over the `targets` selected (all by default)."""
+    recalled = pooled.gt_match_score[targets] >= (np.inf if conf is None else conf)
+    sizes = pooled.gt_sizes[targets]
     recall: dict[str, float | None] = {}
     counts: dict[str, int] = {}
     for name, low, high in SIZE_BINS:
-        in_bin = (pooled.gt_sizes >= low) & (pooled.gt_sizes < high)
+        in_bin = (sizes >= low) & (sizes < high)
         counts[name] = int(in_bin.sum())
         recall[name] = float(recalled[in_bin].mean()) if in_bin.any() else None
     return recall, counts
@@ -209,18 +214,22 @@ def _sweep(pooled: _Pooled, with_targets: list[int]) -> tuple[Curves, dict[int, 
 
 
 def _class_metrics(pooled: _Pooled, class_id: int, points: tuple[np.ndarray, ...] | None,
-                   best: int | None) -> ClassMetrics:
-    """One class's AP, and its P / R / F1 at the operating point `best` (index into the sweep)."""
+                   best: int | None, conf: float | None) -> ClassMetrics:
+    """One class's AP, and its P / R / F1 and size recall at the operating point `best` (index
+    into the sweep, at confidence `conf`)."""
     sel = pooled.classes == class_id
-    n_targets = int((pooled.gt_classes == class_id).sum())
-    pr_precision, pr_recall = precision_recall(pooled.tp[sel, :1], max(n_targets, 1))
+    is_class = pooled.gt_classes == class_id
+    n_targets = int(is_class.sum())
     if n_targets == 0:
+        no_curve = np.zeros(0)
         return ClassMetrics(class_id, 0, int(sel.sum()), None, None, None, None, None, None, None,
-                            pr_precision[:, 0], pr_recall[:, 0])
+                            dict.fromkeys(name for name, _, _ in SIZE_BINS), no_curve, no_curve)
     aps = _class_ap(pooled.tp[sel], n_targets)
     prf = (0.0, 0.0, 0.0) if best is None or points is None else tuple(float(p[best]) for p in points)
-    return ClassMetrics(class_id, n_targets, int(sel.sum()), *aps, *prf, pr_precision=pr_precision[:, 0],
-                        pr_recall=pr_recall[:, 0])
+    pr_precision, pr_recall = precision_recall(pooled.tp[sel, :1], n_targets)
+    size_recall = _size_recall(pooled, conf, is_class)[0]
+    return ClassMetrics(class_id, n_targets, int(sel.sum()), *aps, *prf, size_recall,
+                        pr_precision=pr_precision[:, 0], pr_recall=pr_recall[:, 0])
 
 
 def evaluate(truths: Sequence[FrameTruth], predictions: Iterable[FramePredictions],
@@ -245,8 +254,8 @@ def evaluate(truths: Sequence[FrameTruth], predictions: Iterable[FramePrediction
     with_targets = [c for c in class_ids if (pooled.gt_classes == c).any()]
     curves, points = _sweep(pooled, with_targets)
     best = int(np.argmax(curves.f1)) if with_targets and len(curves.confidence) else None
-    per_class = {c: _class_metrics(pooled, c, points.get(c), best) for c in class_ids}
     conf = None if best is None else float(curves.confidence[best])
+    per_class = {c: _class_metrics(pooled, c, points.get(c), best, conf) for c in class_ids}
     recall_by_size, targets_by_size = _size_recall(pooled, conf)
     # without any prediction the operating point is "keep nothing": P, R, F1, FPPI all 0
     fallback = 0.0 if with_targets else None
