@@ -216,6 +216,8 @@ def test_files_and_bad_input(tmp_path) -> None:
         parse_groundtruth({"samples": {"f": {"entities": [no_box]}}})
     with pytest.raises(DataError, match="expected"):
         parse_groundtruth({"metadata": {}})
+    with pytest.raises(DataError, match="no images"):
+        parse_groundtruth({"samples": {"f": {"entities": []}}})
     res_path.write_text("[{")
     with pytest.raises(DataError, match="results.json: not valid JSON"):
         load_results(res_path, gt)

@@ -141,6 +141,8 @@ def parse_groundtruth(document: object, source: str = "groundtruth") -> AotGroun
             if obj is not None:
                 key = (str(flight), obj[0])
                 rows.append((images[name], objects.setdefault(key, len(objects)), *obj[1:]))
+    if not images:
+        raise DataError(f"{source}: no images in any flight")
     n = len(rows)
     return AotGroundTruth(
         flights=[str(k) for k in samples], image_names=list(images),

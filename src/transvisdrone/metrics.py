@@ -133,7 +133,7 @@ class _Pooled:
     frames: int
 
 
-def pool_matches(pairs: Sequence[tuple[FrameTruth, FramePredictions]], iou_threshold: float) -> _Pooled:
+def _pool_matches(pairs: Sequence[tuple[FrameTruth, FramePredictions]], iou_threshold: float) -> _Pooled:
     """Match every frame and concatenate the results (the targets of each frame exactly once)."""
     thresholds = np.concatenate(([iou_threshold], COCO_IOU_THRESHOLDS))
     scores, classes, tps, gt_classes, gt_sizes, gt_scores = [], [], [], [], [], []
@@ -249,7 +249,7 @@ def evaluate(truths: Sequence[FrameTruth], predictions: Iterable[FramePrediction
     Raises:
         DataError: Malformed frames, duplicates, or predictions on a frame absent from `truths`.
     """
-    pooled = pool_matches(pair_frames(truths, predictions), iou_threshold)
+    pooled = _pool_matches(pair_frames(truths, predictions), iou_threshold)
     class_ids = sorted(set(pooled.gt_classes.tolist()) | set(pooled.classes.tolist()))
     with_targets = [c for c in class_ids if (pooled.gt_classes == c).any()]
     curves, points = _sweep(pooled, with_targets)
