@@ -19,24 +19,42 @@ from ..data.sources import load_split
 from ..data.video import Video
 from ..errors import ConfigError, DataError
 
-_COLUMNS = ("videos", "frames", "labelled_frames", "negative_frames", "unlabelled_frames", "boxes", "clipped_boxes")
+_COLUMNS = (
+    "videos",
+    "frames",
+    "labelled_frames",
+    "negative_frames",
+    "unlabelled_frames",
+    "boxes",
+    "clipped_boxes",
+)
 
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
-    p = subparsers.add_parser(name, help="check a data YAML or draw its boxes", description=__doc__.split("\n")[0])
+    p = subparsers.add_parser(
+        name, help="check a data YAML or draw its boxes", description=__doc__.split("\n")[0]
+    )
     sub = p.add_subparsers(dest="data_command", metavar="ACTION", required=True)
     check = sub.add_parser("check", help="validate every file and print per-split statistics")
     check.add_argument("data", help="data YAML")
     check.add_argument("--json", action="store_true", help="print the statistics as JSON")
-    show = sub.add_parser("show", help="write a PNG of a frame with its boxes, or of a clip's augmented frames")
+    show = sub.add_parser(
+        "show", help="write a PNG of a frame with its boxes, or of a clip's augmented frames"
+    )
     show.add_argument("data", help="data YAML")
     show.add_argument("--video", required=True, help="video name (e.g. ir/IR_DRONE_001) or file stem")
     show.add_argument("--frame", type=int, required=True, help="0-based frame index")
-    show.add_argument("--split", choices=SPLITS, help="split to look in (default: the first holding the video)")
-    show.add_argument("--clip", action="store_true", help="draw the clip ending at the frame, augmented for training")
+    show.add_argument(
+        "--split", choices=SPLITS, help="split to look in (default: the first holding the video)"
+    )
+    show.add_argument(
+        "--clip", action="store_true", help="draw the clip ending at the frame, augmented for training"
+    )
     show.add_argument("--num-frames", type=int, default=5, help="clip length T (default 5)")
     show.add_argument("--img-size", type=int, default=640, help="input size of the clip frames (default 640)")
-    show.add_argument("--no-augment", action="store_true", help="with --clip: letterbox only, as in evaluation")
+    show.add_argument(
+        "--no-augment", action="store_true", help="with --clip: letterbox only, as in evaluation"
+    )
     show.add_argument("--seed", type=int, default=0, help="seed of the augmentation draw")
     show.add_argument("--out", help="output PNG (default NAME_FRAME.png in the current folder)")
     for q in (check, show):
@@ -46,8 +64,10 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
 
 def _table(stats: dict[str, dict]) -> str:
     head = ["split", *(c.replace("_frames", "").replace("_boxes", "") for c in _COLUMNS), *SIZE_BINS]
-    rows = [head] + [[split, *(str(s[c]) for c in _COLUMNS), *(str(s["box_sizes"][b]) for b in SIZE_BINS)]
-                     for split, s in stats.items()]
+    rows = [head] + [
+        [split, *(str(s[c]) for c in _COLUMNS), *(str(s["box_sizes"][b]) for b in SIZE_BINS)]
+        for split, s in stats.items()
+    ]
     widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
     lines = ["  ".join(v.rjust(w) for v, w in zip(r, widths, strict=True)) for r in rows]
     return "\n".join(lines + ["(labelled = frames with at least one box; box sizes by the longer side, px)"])
@@ -56,8 +76,11 @@ def _table(stats: dict[str, dict]) -> str:
 def _check(args: argparse.Namespace) -> int:
     spec = load_dataset_spec(args.data)
     issues = Issues("skip")  # report every problem, not only the first
-    stats = {split: split_stats(load_split(spec, split, args.cache_dir, issues))
-             for split, entries in spec.splits.items() if entries}
+    stats = {
+        split: split_stats(load_split(spec, split, args.cache_dir, issues))
+        for split, entries in spec.splits.items()
+        if entries
+    }
     if args.json:
         print(json.dumps({"splits": stats, "problems": issues.messages}, indent=2))
     else:
@@ -80,9 +103,13 @@ def _find(args: argparse.Namespace) -> tuple[Video, list[Video]]:
 def _show(args: argparse.Namespace) -> int:
     video, videos = _find(args)
     if not 0 <= args.frame < video.num_frames:
-        raise DataError(f"{video.name}: frame {args.frame} is beyond the video ({video.num_frames} frames, 0-based)")
+        raise DataError(
+            f"{video.name}: frame {args.frame} is beyond the video ({video.num_frames} frames, 0-based)"
+        )
     if args.clip:
-        cfg = DataConfig(img_size=args.img_size, num_frames=args.num_frames, cache_dir=args.cache_dir, seed=args.seed)
+        cfg = DataConfig(
+            img_size=args.img_size, num_frames=args.num_frames, cache_dir=args.cache_dir, seed=args.seed
+        )
         dataset = ClipDataset(videos, cfg, train=not args.no_augment)
         rng = None if args.no_augment else np.random.default_rng([args.seed, 0, args.frame])
         image = render_clip(dataset.clip_at(videos.index(video), args.frame, rng))
@@ -91,8 +118,10 @@ def _show(args: argparse.Namespace) -> int:
     out = Path(args.out or f"{Path(video.name).name}_{args.frame}.png")
     if not cv2.imwrite(str(out), image):
         raise ConfigError(f"{out}: cannot write PNG")
-    print(f"wrote {out} ({image.shape[1]}x{image.shape[0]}; {len(video.boxes(args.frame)[0])} box(es) in frame "
-          f"{args.frame} of {video.name})")
+    print(
+        f"wrote {out} ({image.shape[1]}x{image.shape[0]}; {len(video.boxes(args.frame)[0])} box(es) in frame "
+        f"{args.frame} of {video.name})"
+    )
     return 0
 
 

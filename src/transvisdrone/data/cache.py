@@ -79,7 +79,9 @@ def _decode(source: Path, out: Path, grey: bool) -> tuple[int, int, int, float]:
                 if shape is None:
                     shape = frame.shape
                 elif frame.shape != shape:
-                    raise DataError(f"{source}: frame {count} is {frame.shape[:2]}, earlier frames {shape[:2]}")
+                    raise DataError(
+                        f"{source}: frame {count} is {frame.shape[:2]}, earlier frames {shape[:2]}"
+                    )
                 if grey and not is_grey(frame):
                     raise _NotGrey
                 fh.write(np.ascontiguousarray(frame[..., 0] if grey else frame).tobytes())
@@ -90,8 +92,10 @@ def _decode(source: Path, out: Path, grey: bool) -> tuple[int, int, int, float]:
         raise DataError(f"{source}: no frame could be decoded (corrupt or truncated video)")
     # Containers may round their frame count; a large shortfall means the stream ends early.
     if declared > 0 and count < declared - max(2, declared // 100):
-        raise DataError(f"{source}: decoded only {count} of the {declared} frames the container declares "
-                        f"(truncated video?)")
+        raise DataError(
+            f"{source}: decoded only {count} of the {declared} frames the container declares "
+            f"(truncated video?)"
+        )
     return count, shape[0], shape[1], fps
 
 
@@ -133,8 +137,12 @@ def load_meta(source: Path, folder: Path) -> CacheMeta | None:
     except (OSError, ValueError, TypeError):
         return None
     stat = source.stat()
-    fresh = (meta.version == CACHE_VERSION and meta.source_size == stat.st_size
-             and meta.source_mtime_ns == stat.st_mtime_ns and (folder / "frames.u8").is_file())
+    fresh = (
+        meta.version == CACHE_VERSION
+        and meta.source_size == stat.st_size
+        and meta.source_mtime_ns == stat.st_mtime_ns
+        and (folder / "frames.u8").is_file()
+    )
     return meta if fresh else None
 
 

@@ -28,7 +28,9 @@ def clip_indices(frame: int, num_frames: int, stride: int = 1) -> list[int]:
         T indices, non-decreasing, the last equal to `frame`; indices before the first frame are 0.
     """
     if frame < 0 or num_frames < 1 or stride < 1:
-        raise ValueError(f"need frame >= 0, num_frames >= 1, stride >= 1; got {frame}, {num_frames}, {stride}")
+        raise ValueError(
+            f"need frame >= 0, num_frames >= 1, stride >= 1; got {frame}, {num_frames}, {stride}"
+        )
     return [max(0, frame - (num_frames - 1 - k) * stride) for k in range(num_frames)]
 
 
@@ -88,8 +90,9 @@ def frame_pools(videos: list[Video]) -> FramePools:
     return FramePools(**{k: np.concatenate(r) if r else np.zeros((0, 2), np.int64) for k, r in pools.items()})
 
 
-def draw_train_frames(pools: FramePools, negative_fraction: float, unlabelled_fraction: float,
-                      rng: np.random.Generator) -> np.ndarray:
+def draw_train_frames(
+    pools: FramePools, negative_fraction: float, unlabelled_fraction: float, rng: np.random.Generator
+) -> np.ndarray:
     """One epoch of training frames of interest: every positive frame, plus background frames so
     that about `negative_fraction` and `unlabelled_fraction` of the epoch come from those pools
     (drawn without replacement while a pool is large enough).

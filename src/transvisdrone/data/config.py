@@ -79,8 +79,17 @@ class AugmentConfig:
     @classmethod
     def off(cls) -> AugmentConfig:
         """No augmentation at all (letterbox only)."""
-        return cls(mosaic=0.0, degrees=0.0, scale=0.0, hsv_h=0.0, hsv_s=0.0, hsv_v=0.0, flip_lr=0.0,
-                   blur=0.0, cutout=0.0)
+        return cls(
+            mosaic=0.0,
+            degrees=0.0,
+            scale=0.0,
+            hsv_h=0.0,
+            hsv_s=0.0,
+            hsv_v=0.0,
+            flip_lr=0.0,
+            blur=0.0,
+            cutout=0.0,
+        )
 
 
 @dataclass
@@ -121,10 +130,14 @@ class DataConfig:
         if self.num_frames < 1:
             raise ConfigError(f"num_frames must be >= 1, got {self.num_frames}")
         if self.max_skip < 0 or self.eval_every < 1:
-            raise ConfigError(f"need max_skip >= 0 and eval_every >= 1, got {self.max_skip}, {self.eval_every}")
+            raise ConfigError(
+                f"need max_skip >= 0 and eval_every >= 1, got {self.max_skip}, {self.eval_every}"
+            )
         shares = (self.negative_fraction, self.unlabelled_fraction)
         if min(shares) < 0 or sum(shares) >= 1:
-            raise ConfigError(f"negative_fraction and unlabelled_fraction must be >= 0 and sum to < 1, got {shares}")
+            raise ConfigError(
+                f"negative_fraction and unlabelled_fraction must be >= 0 and sum to < 1, got {shares}"
+            )
         if self.on_error not in ON_ERROR:
             raise ConfigError(f"on_error must be one of {', '.join(ON_ERROR)}, got {self.on_error!r}")
 

@@ -52,16 +52,25 @@ class ClipSample:
     labelled: torch.Tensor
 
 
-def _to_sample(clip: Clip, video: str, indices: list[int], box: Letterbox, labelled: list[bool]) -> ClipSample:
+def _to_sample(
+    clip: Clip, video: str, indices: list[int], box: Letterbox, labelled: list[bool]
+) -> ClipSample:
     size = clip.frames[0].shape[0]
     rows = []
     for t, (b, c) in enumerate(zip(clip.boxes, clip.classes, strict=True)):
-        cxcywh = np.stack([(b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2, b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]], 1)
+        cxcywh = np.stack(
+            [(b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2, b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]], 1
+        )
         rows.append(np.concatenate([np.full((len(b), 1), t), c[:, None], cxcywh / size], axis=1))
     frames = np.stack(clip.frames)[..., ::-1].transpose(0, 3, 1, 2)  # T,H,W,BGR -> T,RGB,H,W
-    return ClipSample(torch.from_numpy(np.ascontiguousarray(frames)),
-                      torch.from_numpy(np.concatenate(rows).astype(np.float32)).reshape(-1, 6), video,
-                      torch.tensor(indices, dtype=torch.int64), box, torch.tensor(labelled, dtype=torch.bool))
+    return ClipSample(
+        torch.from_numpy(np.ascontiguousarray(frames)),
+        torch.from_numpy(np.concatenate(rows).astype(np.float32)).reshape(-1, 6),
+        video,
+        torch.tensor(indices, dtype=torch.int64),
+        box,
+        torch.tensor(labelled, dtype=torch.bool),
+    )
 
 
 class ClipDataset(Dataset):
@@ -74,7 +83,9 @@ class ClipDataset(Dataset):
         names: Class names (kept for the consumers of the dataset).
     """
 
-    def __init__(self, videos: list[Video], cfg: DataConfig, train: bool, names: list[str] | None = None) -> None:
+    def __init__(
+        self, videos: list[Video], cfg: DataConfig, train: bool, names: list[str] | None = None
+    ) -> None:
         self.videos, self.cfg, self.train = videos, cfg, train
         self.names = names or ["drone"]
         self.epoch = 0
@@ -82,23 +93,31 @@ class ClipDataset(Dataset):
             self.pools = frame_pools(videos)
             self.set_epoch(0)
         else:
-            self.items = np.array([(v, f) for v, video in enumerate(videos) for f in eval_frames(video, cfg.eval_every)],
-                                  np.int64).reshape(-1, 2)
+            self.items = np.array(
+                [(v, f) for v, video in enumerate(videos) for f in eval_frames(video, cfg.eval_every)],
+                np.int64,
+            ).reshape(-1, 2)
 
     def set_epoch(self, epoch: int) -> None:
         """Redraw the training frames for `epoch` (the background frames differ between epochs)."""
         self.epoch = epoch
         if self.train:
             rng = np.random.default_rng([self.cfg.seed, epoch, 1 << 30])
-            self.items = draw_train_frames(self.pools, self.cfg.negative_fraction, self.cfg.unlabelled_fraction, rng)
+            self.items = draw_train_frames(
+                self.pools, self.cfg.negative_fraction, self.cfg.unlabelled_fraction, rng
+            )
             if not len(self.items):
-                raise DataError("no training frames: the split has no frame with a box (and negative_fraction / "
-                                "unlabelled_fraction select none)")
+                raise DataError(
+                    "no training frames: the split has no frame with a box (and negative_fraction / "
+                    "unlabelled_fraction select none)"
+                )
 
     def __len__(self) -> int:
         return len(self.items)
 
-    def _read(self, v: int, frame: int, rng: np.random.Generator | None) -> tuple[Clip, list[int], list[bool]]:
+    def _read(
+        self, v: int, frame: int, rng: np.random.Generator | None
+    ) -> tuple[Clip, list[int], list[bool]]:
         stride = int(rng.integers(1, self.cfg.max_skip + 2)) if rng is not None else 1
         video = self.videos[v]
         indices = clip_indices(frame, self.cfg.num_frames, stride)
@@ -125,9 +144,13 @@ class ClipDataset(Dataset):
         if rng is None:
             return _to_sample(letterbox_clip(clip, box), video.name, indices, box, labelled)
         if rng.random() < aug.mosaic:
-            partners = [self._read(*(int(x) for x in self.items[j]), rng) for j in rng.integers(0, len(self.items), 3)]
+            partners = [
+                self._read(*(int(x) for x in self.items[j]), rng) for j in rng.integers(0, len(self.items), 3)
+            ]
             t = len(indices)
-            centres = [draw_centre(size, rng)] * t if aug.consistent else [draw_centre(size, rng) for _ in range(t)]
+            centres = (
+                [draw_centre(size, rng)] * t if aug.consistent else [draw_centre(size, rng) for _ in range(t)]
+            )
             clip = mosaic_clip([clip] + [p[0] for p in partners], centres, size)
             labelled = [all(flags) for flags in zip(labelled, *(p[2] for p in partners), strict=True)]
         else:
@@ -154,10 +177,15 @@ def collate_clips(samples: list[ClipSample | None]) -> dict[str, Any]:
         rows = s.targets.clone()
         rows[:, 0] += b * t
         targets.append(rows)
-    return {"clips": torch.stack([s.clip for s in kept]).float().div_(255), "targets": torch.cat(targets),
-            "videos": [s.video for s in kept], "frames": torch.stack([s.frames for s in kept]),
-            "letterboxes": [s.letterbox for s in kept], "labelled": torch.stack([s.labelled for s in kept]),
-            "skipped": len(samples) - len(kept)}
+    return {
+        "clips": torch.stack([s.clip for s in kept]).float().div_(255),
+        "targets": torch.cat(targets),
+        "videos": [s.video for s in kept],
+        "frames": torch.stack([s.frames for s in kept]),
+        "letterboxes": [s.letterbox for s in kept],
+        "labelled": torch.stack([s.labelled for s in kept]),
+        "skipped": len(samples) - len(kept),
+    }
 
 
 def build_dataset(data_yaml: str | Path, split: str, cfg: DataConfig, train: bool) -> ClipDataset:
@@ -172,9 +200,18 @@ def build_dataset(data_yaml: str | Path, split: str, cfg: DataConfig, train: boo
     return ClipDataset(videos, cfg, train, spec.names)
 
 
-def build_loader(dataset: ClipDataset, batch_size: int, workers: int = 2, shuffle: bool | None = None) -> DataLoader:
+def build_loader(
+    dataset: ClipDataset, batch_size: int, workers: int = 2, shuffle: bool | None = None
+) -> DataLoader:
     """A DataLoader over `dataset` with `collate_clips`; shuffles and drops the last partial batch
     in training. Workers are not persistent, so `dataset.set_epoch` reaches them every epoch."""
     train = dataset.train if shuffle is None else shuffle
-    return DataLoader(dataset, batch_size=batch_size, shuffle=train, num_workers=workers, collate_fn=collate_clips,
-                      drop_last=dataset.train, pin_memory=torch.cuda.is_available())
+    return DataLoader(
+        dataset,
+        batch_size=batch_size,
+        shuffle=train,
+        num_workers=workers,
+        collate_fn=collate_clips,
+        drop_last=dataset.train,
+        pin_memory=torch.cuda.is_available(),
+    )

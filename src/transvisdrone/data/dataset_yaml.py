@@ -75,12 +75,20 @@ def _entry(path: Path, split: str, value: Any) -> SplitEntry:
         raise ConfigError(f"{where}: expected a glob pattern or a mapping with 'path'")
     unknown = sorted(set(value) - _ENTRY_KEYS)
     if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(_ENTRY_KEYS))}")
+        raise ConfigError(
+            f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(_ENTRY_KEYS))}"
+        )
     span = value.get("span", (0.0, 1.0))
-    if (not isinstance(span, (list, tuple)) or len(span) != 2
-            or not all(isinstance(s, (int, float)) for s in span) or not 0 <= span[0] < span[1] <= 1):
+    if (
+        not isinstance(span, (list, tuple))
+        or len(span) != 2
+        or not all(isinstance(s, (int, float)) for s in span)
+        or not 0 <= span[0] < span[1] <= 1
+    ):
         raise ConfigError(f"{where}: span must be [start, stop] fractions with 0 <= start < stop <= 1")
-    return SplitEntry(str(value["path"]), bool(value.get("unlabelled", False)), (float(span[0]), float(span[1])))
+    return SplitEntry(
+        str(value["path"]), bool(value.get("unlabelled", False)), (float(span[0]), float(span[1]))
+    )
 
 
 def _split_list(path: Path, split: str, value: Any) -> list[SplitEntry]:

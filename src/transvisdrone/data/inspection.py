@@ -22,8 +22,15 @@ def split_stats(videos: list[Video]) -> dict[str, object]:
         `boxes`; `clipped_boxes` (reached past the border, clipped); `box_sizes` (count per
         `SIZE_BINS` bin of the longer box side, px).
     """
-    stats = {"videos": len(videos), "frames": 0, "labelled_frames": 0, "negative_frames": 0,
-             "unlabelled_frames": 0, "boxes": 0, "clipped_boxes": 0}
+    stats = {
+        "videos": len(videos),
+        "frames": 0,
+        "labelled_frames": 0,
+        "negative_frames": 0,
+        "unlabelled_frames": 0,
+        "boxes": 0,
+        "clipped_boxes": 0,
+    }
     sizes = np.zeros(len(SIZE_BINS), np.int64)
     for video in videos:
         span = video.frames_of_interest()
@@ -44,7 +51,9 @@ def split_stats(videos: list[Video]) -> dict[str, object]:
     return stats
 
 
-def draw_boxes(image: np.ndarray, boxes_xyxy: np.ndarray, colour: tuple[int, int, int] = (0, 0, 255)) -> np.ndarray:
+def draw_boxes(
+    image: np.ndarray, boxes_xyxy: np.ndarray, colour: tuple[int, int, int] = (0, 0, 255)
+) -> np.ndarray:
     """A copy of Array[H, W, 3] uint8 `image` with Array[n, 4] pixel boxes outlined 1 px outside them."""
     out = image.copy()
     for x1, y1, x2, y2 in np.asarray(boxes_xyxy).reshape(-1, 4):
@@ -66,6 +75,8 @@ def render_clip(sample: ClipSample) -> np.ndarray:
         rows = sample.targets[sample.targets[:, 0] == t, 2:].numpy()
         xyxy = np.concatenate([rows[:, :2] - rows[:, 2:] / 2, rows[:, :2] + rows[:, 2:] / 2], axis=1) * size
         tile = draw_boxes(np.ascontiguousarray(frame), xyxy, (0, 255, 0))
-        cv2.putText(tile, f"{sample.frames[t].item()}", (4, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 255, 255), 1)
+        cv2.putText(
+            tile, f"{sample.frames[t].item()}", (4, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 255, 255), 1
+        )
         tiles.append(cv2.copyMakeBorder(tile, 0, 0, 0, 4, cv2.BORDER_CONSTANT, value=(255, 255, 255)))
     return np.concatenate(tiles, axis=1)

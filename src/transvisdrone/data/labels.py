@@ -50,11 +50,19 @@ class Labels:
         """Nothing is known about any frame."""
         return cls(source, rest_labelled=False)
 
-    def add(self, frame: int, boxes_xyxy: np.ndarray, classes: np.ndarray, origin: str | None = None,
-            attributes: dict[str, np.ndarray] | None = None) -> None:
+    def add(
+        self,
+        frame: int,
+        boxes_xyxy: np.ndarray,
+        classes: np.ndarray,
+        origin: str | None = None,
+        attributes: dict[str, np.ndarray] | None = None,
+    ) -> None:
         """Set the entry of `frame`; a second entry for one frame is an error naming both places."""
         if frame in self.boxes:
-            raise DataError(f"{origin or self.source}: frame {frame} appears twice (first at {self.where(frame)})")
+            raise DataError(
+                f"{origin or self.source}: frame {frame} appears twice (first at {self.where(frame)})"
+            )
         self.boxes[frame] = np.asarray(boxes_xyxy, np.float32).reshape(-1, 4)
         self.classes[frame] = np.asarray(classes, np.int64).reshape(-1)
         if origin is not None:
@@ -83,8 +91,9 @@ class Labels:
         return sum(len(b) for b in self.boxes.values())
 
 
-def _frame_problem(labels: Labels, frame: int, num_frames: int, frame_size: tuple[int, int],
-                   num_classes: int) -> str | None:
+def _frame_problem(
+    labels: Labels, frame: int, num_frames: int, frame_size: tuple[int, int], num_classes: int
+) -> str | None:
     """What is wrong with one frame's entry (after clipping its boxes in place), or None."""
     if not 0 <= frame < num_frames:
         return f"frame {frame} is beyond the video ({num_frames} frames, 0-based)"
@@ -105,8 +114,9 @@ def _frame_problem(labels: Labels, frame: int, num_frames: int, frame_size: tupl
     return None
 
 
-def validate_labels(labels: Labels, num_frames: int, frame_size: tuple[int, int], num_classes: int,
-                    issues: Issues) -> Labels:
+def validate_labels(
+    labels: Labels, num_frames: int, frame_size: tuple[int, int], num_classes: int, issues: Issues
+) -> Labels:
     """Check `labels` against its video, in place: boxes past the border are clipped; an entry
     beyond the video, with a zero-area or wholly outside box, or a class outside `num_classes` is
     reported to `issues` naming file, line and frame (and, when skipping, dropped).

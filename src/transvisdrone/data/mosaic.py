@@ -34,8 +34,13 @@ def _tile_regions(k: int, centre: tuple[int, int], w: int, h: int, size: int) ->
     return a, b
 
 
-def mosaic_frame(frames: list[np.ndarray], boxes: list[np.ndarray], classes: list[np.ndarray],
-                 centre: tuple[int, int], size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def mosaic_frame(
+    frames: list[np.ndarray],
+    boxes: list[np.ndarray],
+    classes: list[np.ndarray],
+    centre: tuple[int, int],
+    size: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One 2x2 mosaic frame.
 
     Args:
@@ -72,8 +77,13 @@ def mosaic_clip(clips: list[Clip], centres: list[tuple[int, int]], size: int) ->
     centre on every frame for temporally consistent augmentation)."""
     frames, boxes, classes = [], [], []
     for t, centre in enumerate(centres):
-        canvas, b, c = mosaic_frame([clip.frames[t] for clip in clips], [clip.boxes[t] for clip in clips],
-                                    [clip.classes[t] for clip in clips], centre, size)
+        canvas, b, c = mosaic_frame(
+            [clip.frames[t] for clip in clips],
+            [clip.boxes[t] for clip in clips],
+            [clip.classes[t] for clip in clips],
+            centre,
+            size,
+        )
         frames.append(canvas)
         boxes.append(b)
         classes.append(c)

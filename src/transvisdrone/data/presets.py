@@ -36,8 +36,11 @@ def preset_splits(name: str, fmt: str) -> dict[str, list[Any]]:
     if name == "fl-drones":
         if fmt != "dogfight":
             raise ConfigError(f"preset 'fl-drones' needs format dogfight, got {fmt!r}")
-        return {"train": [{"path": "Video_*", "span": [0.0, 0.5]}], "val": [],
-                "test": [{"path": "Video_*", "span": [0.5, 1.0]}]}
+        return {
+            "train": [{"path": "Video_*", "span": [0.0, 0.5]}],
+            "val": [],
+            "test": [{"path": "Video_*", "span": [0.5, 1.0]}],
+        }
     if name == "aot":
         if fmt != "aot":
             raise ConfigError(f"preset 'aot' needs format aot, got {fmt!r}")

@@ -91,8 +91,9 @@ class VideoFileReader:
             count += 1
         cap.release()
         stat = self.path.stat()
-        return CacheMeta(str(self.path), stat.st_size, stat.st_mtime_ns, count, first.shape[0], first.shape[1],
-                         3, fps)
+        return CacheMeta(
+            str(self.path), stat.st_size, stat.st_mtime_ns, count, first.shape[0], first.shape[1], 3, fps
+        )
 
     @property
     def num_frames(self) -> int:

@@ -28,7 +28,9 @@ def _glob(spec: DatasetSpec, entry: SplitEntry, keep: Any) -> list[Path]:
     matches = sorted(Path(p) for p in glob.glob(str(spec.root / entry.pattern), recursive=True))
     kept = [p for p in matches if keep(p)]
     if not kept:
-        raise ConfigError(f"{spec.path}: entry {entry.pattern!r} matches no {spec.format} source under {spec.root}")
+        raise ConfigError(
+            f"{spec.path}: entry {entry.pattern!r} matches no {spec.format} source under {spec.root}"
+        )
     return kept
 
 
@@ -38,14 +40,19 @@ def _name(spec: DatasetSpec, path: Path) -> str:
 
 
 def _missing(label_path: Path, spec: DatasetSpec) -> DataError:
-    return DataError(f"{label_path}: label file not found (mark the entry `unlabelled: true` in {spec.path} "
-                     f"if the video has no labels)")
+    return DataError(
+        f"{label_path}: label file not found (mark the entry `unlabelled: true` in {spec.path} "
+        f"if the video has no labels)"
+    )
 
 
 def _dogfight(spec: DatasetSpec, entry: SplitEntry, cache_dir: str | None) -> Iterator[Any]:
     for path in _glob(spec, entry, lambda p: p.is_dir() or p.suffix.lower() in VIDEO_SUFFIXES):
+
         def build(path: Path = path) -> Video:
-            reader = VideoFileReader(path, cache_dir) if path.is_file() else ImageSequenceReader.from_folder(path)
+            reader = (
+                VideoFileReader(path, cache_dir) if path.is_file() else ImageSequenceReader.from_folder(path)
+            )
             label_path = dogfight_label_path(path)
             if entry.unlabelled:
                 labels = Labels.unlabelled(str(label_path))
@@ -54,14 +61,20 @@ def _dogfight(spec: DatasetSpec, entry: SplitEntry, cache_dir: str | None) -> It
             else:
                 labels = read_dogfight(label_path)
             return Video(_name(spec, path), reader, labels, entry.span)
+
         yield build
 
 
 def _yolo(spec: DatasetSpec, entry: SplitEntry) -> Iterator[Any]:
     images: list[Path] = []
     for path in _glob(spec, entry, lambda p: p.is_dir() or p.suffix.lower() in IMAGE_SUFFIXES):
-        images += sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES) if path.is_dir() else [path]
+        images += (
+            sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+            if path.is_dir()
+            else [path]
+        )
     for group, frames in group_frames(images).items():
+
         def build(group: str = group, frames: list[Path] = frames) -> Video:
             name = _name(spec, frames[0].parent / group)
             reader = ImageSequenceReader(name, frames)
@@ -69,6 +82,7 @@ def _yolo(spec: DatasetSpec, entry: SplitEntry) -> Iterator[Any]:
             if labels is None and not entry.unlabelled:
                 raise _missing(frames[0].with_suffix(".txt"), spec)
             return Video(name, reader, labels or Labels.unlabelled(f"{name} (YOLO labels)"), entry.span)
+
         yield build
 
 
@@ -98,10 +112,16 @@ def _aot(spec: DatasetSpec, entry: SplitEntry) -> Iterator[Any]:
         raise DataError(f"{spec.annotations}: AOT groundtruth file not found")
     samples = _groundtruth(str(spec.annotations), spec.annotations.stat().st_mtime_ns)
     for flight_id in _flight_ids(spec, entry, samples):
+
         def build(flight_id: str = flight_id) -> Video:
-            flight = read_flight(spec.annotations, flight_id, samples[flight_id], spec.root / "Images", spec.names)
+            flight = read_flight(
+                spec.annotations, flight_id, samples[flight_id], spec.root / "Images", spec.names
+            )
             labels = Labels.unlabelled(flight.labels.source) if entry.unlabelled else flight.labels
-            return Video(flight_id, ImageSequenceReader(flight_id, flight.images, flight.fps), labels, entry.span)
+            return Video(
+                flight_id, ImageSequenceReader(flight_id, flight.images, flight.fps), labels, entry.span
+            )
+
         yield build
 
 
@@ -113,6 +133,7 @@ def _mot_fps(sequence: Path) -> float:
 
 def _mot(spec: DatasetSpec, entry: SplitEntry) -> Iterator[Any]:
     for sequence in _glob(spec, entry, lambda p: p.is_dir()):
+
         def build(sequence: Path = sequence) -> Video:
             frames, gt = mot_paths(sequence)
             reader = ImageSequenceReader.from_folder(frames, _mot_fps(sequence))
@@ -124,6 +145,7 @@ def _mot(spec: DatasetSpec, entry: SplitEntry) -> Iterator[Any]:
             else:
                 labels = read_mot(gt, len(spec.names))
             return Video(reader.name, reader, labels, entry.span)
+
         yield build
 
 
@@ -137,7 +159,9 @@ def _builders(spec: DatasetSpec, entry: SplitEntry, cache_dir: str | None) -> It
     return _mot(spec, entry)
 
 
-def load_split(spec: DatasetSpec, split: str, cache_dir: str | None = None, issues: Issues | None = None) -> list[Video]:
+def load_split(
+    spec: DatasetSpec, split: str, cache_dir: str | None = None, issues: Issues | None = None
+) -> list[Video]:
     """Open every video of `split`, validating its labels against the frames (which, for video
     files with a `cache_dir`, builds the decoded-frame cache).
 
@@ -153,7 +177,7 @@ def load_split(spec: DatasetSpec, split: str, cache_dir: str | None = None, issu
     """
     if split not in spec.splits:
         raise ConfigError(f"{spec.path}: unknown split {split!r}; known: {', '.join(spec.splits)}")
-    issues = issues or Issues()
+    issues = Issues() if issues is None else issues
     videos: list[Video] = []
     for entry in spec.splits[split]:
         for build in _builders(spec, entry, cache_dir):

@@ -43,7 +43,9 @@ def bird(size: float, phase: float) -> np.ndarray:
     c, r = k * ss / 2, size * ss / 2
     lift = r * 0.6 * math.sin(phase)
     for s in (-1, 1):
-        cv2.line(canvas, (int(c), int(c)), (int(c + s * r), int(c - lift)), 255, max(1, int(r / 4)), cv2.LINE_AA)
+        cv2.line(
+            canvas, (int(c), int(c)), (int(c + s * r), int(c - lift)), 255, max(1, int(r / 4)), cv2.LINE_AA
+        )
     return cv2.resize(canvas, (k, k), interpolation=cv2.INTER_AREA).astype(np.float32) / 255
 
 
@@ -55,7 +57,9 @@ def motion_blur(mask: np.ndarray, velocity: np.ndarray) -> np.ndarray:
     k = length | 1
     kernel = np.zeros((k, k), np.float32)
     d = velocity / np.hypot(*velocity) * (k - 1) / 2
-    cv2.line(kernel, (int(k // 2 - d[0]), int(k // 2 - d[1])), (int(k // 2 + d[0]), int(k // 2 + d[1])), 1.0, 1)
+    cv2.line(
+        kernel, (int(k // 2 - d[0]), int(k // 2 - d[1])), (int(k // 2 + d[0]), int(k // 2 + d[1])), 1.0, 1
+    )
     padded = cv2.copyMakeBorder(mask, k, k, k, k, cv2.BORDER_CONSTANT, value=0)
     return cv2.filter2D(padded, -1, kernel / kernel.sum())
 
@@ -71,7 +75,7 @@ def paste(image: np.ndarray, mask: np.ndarray, centre: np.ndarray, delta: float)
     xa, ya, xb, yb = max(x0, 0), max(y0, 0), min(x0 + k1, w), min(y0 + k0, h)
     if xa >= xb or ya >= yb:
         return None
-    m = mask[ya - y0:yb - y0, xa - x0:xb - x0, None]
+    m = mask[ya - y0 : yb - y0, xa - x0 : xb - x0, None]
     patch = image[ya:yb, xa:xb]
     patch += m * (np.clip(patch.mean(axis=(0, 1)) + delta, 0, 255) - patch)
     # Relative threshold: a long motion smear lowers the peak of a tiny drone's mask.
@@ -81,8 +85,14 @@ def paste(image: np.ndarray, mask: np.ndarray, centre: np.ndarray, delta: float)
     return np.array([xa + xs.min(), ya + ys.min(), xa + xs.max() + 1, ya + ys.max() + 1], np.float32)
 
 
-def random_walk(rng: np.random.Generator, frames: int, start: np.ndarray, speed: float, turn: float,
-                 bounds: tuple[float, float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+def random_walk(
+    rng: np.random.Generator,
+    frames: int,
+    start: np.ndarray,
+    speed: float,
+    turn: float,
+    bounds: tuple[float, float, float, float],
+) -> tuple[np.ndarray, np.ndarray]:
     """Erratic 2-D motion: velocity with random kicks and sudden turns, bouncing inside `bounds`
     (x0, y0, x1, y1). Returns positions and velocities, each Array[frames, 2]."""
     pos, vel = np.zeros((frames, 2)), np.zeros((frames, 2))

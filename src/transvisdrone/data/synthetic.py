@@ -55,8 +55,10 @@ class SynthConfig:
         if self.difficulty not in DIFFICULTIES:
             raise ConfigError(f"difficulty must be one of {', '.join(DIFFICULTIES)}, got {self.difficulty!r}")
         if self.videos < 1 or self.frames < 1 or min(self.size) < 32:
-            raise ConfigError(f"need videos >= 1, frames >= 1 and both sides >= 32 px; got {self.videos}, "
-                              f"{self.frames}, {self.size}")
+            raise ConfigError(
+                f"need videos >= 1, frames >= 1 and both sides >= 32 px; got {self.videos}, "
+                f"{self.frames}, {self.size}"
+            )
 
 
 @dataclass
@@ -87,20 +89,26 @@ def _world(rng: np.random.Generator, shape: tuple[int, int], difficulty: str) ->
     world[ground] = earth[ground]
     for _ in range(int(ww * 0.05)):  # bushes, posts and rocks: ground clutter
         x, y = int(rng.integers(0, ww)), int(rng.uniform(horizon, hh))
-        cv2.circle(world, (x, y), int(rng.integers(1, 5)), tuple(float(v) for v in rng.uniform(30, 140, 3)), -1)
+        cv2.circle(
+            world, (x, y), int(rng.integers(1, 5)), tuple(float(v) for v in rng.uniform(30, 140, 3)), -1
+        )
     if difficulty == "temporal":
         for _ in range(int(ww * hh / 4000)):  # decoys drawn exactly like the drones, fixed to the sky
             paste(world, speck(rng.uniform(3, 6)), rng.uniform((0, 0), (ww, horizon)), -rng.uniform(20, 40))
     return world
 
 
-def _camera(rng: np.random.Generator, frames: int, world: tuple[int, int], frame: tuple[int, int],
-            difficulty: str) -> np.ndarray:
+def _camera(
+    rng: np.random.Generator, frames: int, world: tuple[int, int], frame: tuple[int, int], difficulty: str
+) -> np.ndarray:
     """Per frame (centre x, centre y, zoom): pan, tilt, shake and zoom, kept inside the world."""
     t = np.arange(frames, dtype=np.float64)
     zoom_swing = 0.02 if difficulty == "temporal" else 0.08
-    zoom = rng.uniform(1.0, 1.15) * (1 + rng.uniform(0, zoom_swing) * np.sin(2 * np.pi * t / rng.uniform(40, 120)
-                                                                       + rng.uniform(0, 2 * np.pi)))
+    zoom = rng.uniform(1.0, 1.15) * (
+        1
+        + rng.uniform(0, zoom_swing)
+        * np.sin(2 * np.pi * t / rng.uniform(40, 120) + rng.uniform(0, 2 * np.pi))
+    )
     pan = rng.choice([-1, 1]) * rng.uniform(0.5, 2.0) * t
     tilt = rng.uniform(-0.6, 0.6) * t + 3 * np.sin(2 * np.pi * t / rng.uniform(30, 90))
     shake = np.cumsum(rng.normal(0, 0.5, (frames, 2)), axis=0) + rng.normal(0, 0.6, (frames, 2))
@@ -124,8 +132,14 @@ def _movers(rng: np.random.Generator, cfg: SynthConfig, count: int, bird: bool) 
             size0, speed, turn = rng.uniform(4, 6), rng.uniform(1, 2.5), 0.05
         else:
             size0, speed, turn = math.exp(rng.uniform(math.log(4), math.log(40))), rng.uniform(1.5, 4), 0.05
-        pos, vel = random_walk(rng, cfg.frames, rng.uniform((0.15 * w, 0.15 * h), (0.85 * w, 0.85 * h)), speed, turn,
-                               (0.05 * w, 0.05 * h, 0.95 * w, 0.95 * h))
+        pos, vel = random_walk(
+            rng,
+            cfg.frames,
+            rng.uniform((0.15 * w, 0.15 * h), (0.85 * w, 0.85 * h)),
+            speed,
+            turn,
+            (0.05 * w, 0.05 * h, 0.95 * w, 0.95 * h),
+        )
         growth = np.exp(rng.uniform(-0.5, 0.5) * np.arange(cfg.frames) / max(cfg.frames, 1))
         size = np.clip(size0 * growth, 4, 40) if not bird else np.full(cfg.frames, size0)
         strength = {"easy": (60, 90), "normal": (15, 60), "temporal": (20, 40)}[cfg.difficulty]
@@ -167,7 +181,11 @@ class SyntheticVideo:
             if box is not None and min(box[2] - box[0], box[3] - box[1]) >= 2:
                 boxes.append(box)
         sigma = {"easy": 1.0, "normal": 3.0, "temporal": 2.0}[self.cfg.difficulty]
-        image += np.random.default_rng([self.cfg.seed, self.index, t]).normal(0, sigma, image.shape).astype(np.float32)
+        image += (
+            np.random.default_rng([self.cfg.seed, self.index, t])
+            .normal(0, sigma, image.shape)
+            .astype(np.float32)
+        )
         return np.clip(image, 0, 255).astype(np.uint8), np.asarray(boxes, np.float32).reshape(-1, 4)
 
 
@@ -176,7 +194,7 @@ def _splits(names: list[str]) -> dict[str, list[str]]:
     if len(names) < 3:
         return {"train": names, "val": names, "test": names}
     n_eval = max(1, round(len(names) * 0.2))
-    return {"train": names[:-2 * n_eval], "val": names[-2 * n_eval:-n_eval], "test": names[-n_eval:]}
+    return {"train": names[: -2 * n_eval], "val": names[-2 * n_eval : -n_eval], "test": names[-n_eval:]}
 
 
 def write_synthetic(out_dir: str | Path, cfg: SynthConfig) -> Path:

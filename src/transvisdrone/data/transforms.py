@@ -39,7 +39,9 @@ class FrameParams:
     cutouts: tuple[tuple[int, int, int, int, int], ...]
 
 
-def warp_matrix(cfg: AugmentConfig, rng: np.random.Generator, canvas: tuple[int, int], size: int) -> np.ndarray:
+def warp_matrix(
+    cfg: AugmentConfig, rng: np.random.Generator, canvas: tuple[int, int], size: int
+) -> np.ndarray:
     """YOLOv5's random perspective: centre, perspective, rotate+scale, shear, then place the canvas
     centre at the output centre (shifted by up to `translate` * size).
 
@@ -63,8 +65,9 @@ def warp_matrix(cfg: AugmentConfig, rng: np.random.Generator, canvas: tuple[int,
     return move @ shear @ rot @ persp @ centre
 
 
-def draw_frame_params(cfg: AugmentConfig, rng: np.random.Generator, canvas: tuple[int, int],
-                      size: int) -> FrameParams:
+def draw_frame_params(
+    cfg: AugmentConfig, rng: np.random.Generator, canvas: tuple[int, int], size: int
+) -> FrameParams:
     """Draw every augmentation parameter once (for a clip, or for one frame when inconsistent)."""
     warp = warp_matrix(cfg, rng, canvas, size)
     gains = tuple(float(g) for g in rng.uniform(-1, 1, 3) * (cfg.hsv_h, cfg.hsv_s, cfg.hsv_v) + 1)
@@ -123,8 +126,14 @@ def _cut(boxes: np.ndarray, cutouts: tuple[tuple[int, int, int, int, int], ...])
     return keep
 
 
-def apply_frame_params(image: np.ndarray, boxes: np.ndarray, classes: np.ndarray, params: FrameParams,
-                       size: int, identity_warp: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def apply_frame_params(
+    image: np.ndarray,
+    boxes: np.ndarray,
+    classes: np.ndarray,
+    params: FrameParams,
+    size: int,
+    identity_warp: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Augment one frame: Array[H, W, 3] uint8 canvas -> Array[size, size, 3] uint8, boxes in step."""
     if identity_warp and image.shape[:2] == (size, size):
         kept_boxes, kept = boxes.astype(np.float32), np.ones(len(boxes), bool)
@@ -150,7 +159,9 @@ def apply_frame_params(image: np.ndarray, boxes: np.ndarray, classes: np.ndarray
     return image, boxes.astype(np.float32).reshape(-1, 4), classes
 
 
-def augment_clip(clip: Clip, cfg: AugmentConfig, size: int, rng: np.random.Generator) -> tuple[Clip, list[FrameParams]]:
+def augment_clip(
+    clip: Clip, cfg: AugmentConfig, size: int, rng: np.random.Generator
+) -> tuple[Clip, list[FrameParams]]:
     """Augment a clip onto `size` x `size` frames: one draw for all frames if `cfg.consistent`,
     one per frame otherwise.
 
@@ -165,8 +176,11 @@ def augment_clip(clip: Clip, cfg: AugmentConfig, size: int, rng: np.random.Gener
     """
     canvas = clip.frames[0].shape[:2]
     first = draw_frame_params(cfg, rng, canvas, size)
-    params = [first] * len(clip.frames) if cfg.consistent else \
-        [first] + [draw_frame_params(cfg, rng, canvas, size) for _ in clip.frames[1:]]
+    params = (
+        [first] * len(clip.frames)
+        if cfg.consistent
+        else [first] + [draw_frame_params(cfg, rng, canvas, size) for _ in clip.frames[1:]]
+    )
     identity = cfg.degrees == cfg.scale == cfg.shear == cfg.perspective == cfg.translate == 0
     out = Clip([], [], [])
     for frame, boxes, classes, p in zip(clip.frames, clip.boxes, clip.classes, params, strict=True):
@@ -179,5 +193,8 @@ def augment_clip(clip: Clip, cfg: AugmentConfig, size: int, rng: np.random.Gener
 
 def letterbox_clip(clip: Clip, box: Letterbox) -> Clip:
     """Letterbox every frame of a clip (original pixels -> input pixels), boxes in step."""
-    return Clip([apply_letterbox(f, box) for f in clip.frames],
-                [box.to_input(b).astype(np.float32) for b in clip.boxes], list(clip.classes))
+    return Clip(
+        [apply_letterbox(f, box) for f in clip.frames],
+        [box.to_input(b).astype(np.float32) for b in clip.boxes],
+        list(clip.classes),
+    )

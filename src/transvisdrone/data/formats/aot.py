@@ -62,13 +62,18 @@ def _entity_row(entity: dict[str, Any], names: list[str]) -> tuple[list[float], 
     left, top, w, h = (float(v) for v in entity["bb"])
     rng = entity["blob"].get("range_distance_m")
     rng = math.nan if rng is None else float(rng)
-    extras = {"track_id": entity["id"], "range_m": rng, "planned": not math.isnan(rng),
-              "above_horizon": int(entity.get("labels", {}).get("is_above_horizon", 0))}
+    extras = {
+        "track_id": entity["id"],
+        "range_m": rng,
+        "planned": not math.isnan(rng),
+        "above_horizon": int(entity.get("labels", {}).get("is_above_horizon", 0)),
+    }
     return [left, top, left + w, top + h], object_class(entity["id"], names), extras
 
 
-def read_flight(source: Path, flight_id: str, flight: dict[str, Any], images_root: Path,
-                names: list[str]) -> Flight:
+def read_flight(
+    source: Path, flight_id: str, flight: dict[str, Any], images_root: Path, names: list[str]
+) -> Flight:
     """One flight of a groundtruth file as a `Flight` (frames with any entity are labelled).
 
     Per-box attributes: `track_id` (object id), `range_m` (NaN for unplanned), `planned`,
@@ -90,10 +95,17 @@ def read_flight(source: Path, flight_id: str, flight: dict[str, Any], images_roo
     numbers = sorted(img_names)
     for index, number in enumerate(numbers):
         rows = frames.get(number, [])
-        attributes = {key: np.asarray([r[2][key] for r in rows]) for key in
-                      ("track_id", "range_m", "planned", "above_horizon")}
-        labels.add(index, np.asarray([r[0] for r in rows], np.float32), np.asarray([r[1] for r in rows]),
-                   origin=f"{source} flight {flight_id} frame {number}", attributes=attributes)
+        attributes = {
+            key: np.asarray([r[2][key] for r in rows])
+            for key in ("track_id", "range_m", "planned", "above_horizon")
+        }
+        labels.add(
+            index,
+            np.asarray([r[0] for r in rows], np.float32),
+            np.asarray([r[1] for r in rows]),
+            origin=f"{source} flight {flight_id} frame {number}",
+            attributes=attributes,
+        )
     fps = float(flight.get("metadata", {}).get("fps", 10.0))
     images = [images_root / flight_id / img_names[n] for n in numbers]
     return Flight(flight_id, images, labels, fps)

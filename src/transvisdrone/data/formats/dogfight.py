@@ -28,8 +28,9 @@ def _parse_line(path: Path, number: int, line: str) -> tuple[int, np.ndarray]:
     try:
         values = [float(v) for v in line.split(",")]
     except ValueError:
-        raise DataError(f"{where}: expected comma-separated numbers 'frame,n,x1,y1,x2,y2,...', "
-                        f"got {line[:60]!r}") from None
+        raise DataError(
+            f"{where}: expected comma-separated numbers 'frame,n,x1,y1,x2,y2,...', got {line[:60]!r}"
+        ) from None
     if len(values) < 2 or values[0] != int(values[0]) or values[1] != int(values[1]):
         raise DataError(f"{where}: expected an integer frame and box count first, got {line[:60]!r}")
     frame, n = int(values[0]), int(values[1])

@@ -30,8 +30,9 @@ def _row(path: Path, number: int, line: str) -> list[float]:
     if len(values) < 6:
         raise DataError(f"{path}:{number}: expected 'frame,id,x,y,w,h,conf,cls,vis', got {line[:60]!r}")
     if values[0] < 1 or values[0] != int(values[0]):
-        raise DataError(f"{path}:{number}: frame must be an integer >= 1 (MOT frames are 1-based), "
-                        f"got {values[0]:g}")
+        raise DataError(
+            f"{path}:{number}: frame must be an integer >= 1 (MOT frames are 1-based), got {values[0]:g}"
+        )
     return values
 
 
@@ -54,6 +55,11 @@ def read_mot(path: str | Path, num_classes: int) -> Labels:
         x, y, w, h = table[:, 2], table[:, 3], table[:, 4], table[:, 5]
         classes = np.zeros(len(table), np.int64) if num_classes == 1 else table[:, 7].astype(np.int64) - 1
         first_line = rows[frame][0][1]
-        labels.add(frame, np.stack([x, y, x + w, y + h], axis=1), classes, origin=f"{path}:{first_line}",
-                   attributes={"track_id": table[:, 1].astype(np.int64), "visibility": table[:, 8]})
+        labels.add(
+            frame,
+            np.stack([x, y, x + w, y + h], axis=1),
+            classes,
+            origin=f"{path}:{first_line}",
+            attributes={"track_id": table[:, 1].astype(np.int64), "visibility": table[:, 8]},
+        )
     return labels

@@ -29,7 +29,7 @@ def yolo_label_path(image: Path) -> Path:
     if beside.is_file() or "images" not in parts:
         return beside
     i = len(parts) - 1 - parts[::-1].index("images")
-    return Path(*parts[:i], "labels", *parts[i + 1:]).with_suffix(".txt")
+    return Path(*parts[:i], "labels", *parts[i + 1 :]).with_suffix(".txt")
 
 
 def group_frames(images: list[Path]) -> dict[str, list[Path]]:
@@ -38,7 +38,9 @@ def group_frames(images: list[Path]) -> dict[str, list[Path]]:
     for image in images:
         match = _STEM.match(image.stem)
         if match is None:
-            raise DataError(f"{image}: expected a name like NAME_00042{image.suffix} (video name, frame number)")
+            raise DataError(
+                f"{image}: expected a name like NAME_00042{image.suffix} (video name, frame number)"
+            )
         videos[match["video"]].append(image)
     return {name: sorted(paths, key=frame_number) for name, paths in sorted(videos.items())}
 
@@ -59,8 +61,10 @@ def read_yolo_file(path: Path, frame_size: tuple[int, int]) -> tuple[np.ndarray,
         except ValueError:
             values = []
         if len(values) != 5 or values[0] < 0 or values[0] != int(values[0]):
-            raise DataError(f"{path}:{number}: expected 'cls cx cy w h' (integer class, normalised box), "
-                            f"got {line[:60]!r}")
+            raise DataError(
+                f"{path}:{number}: expected 'cls cx cy w h' (integer class, normalised box), "
+                f"got {line[:60]!r}"
+            )
         rows.append(values)
     table = np.asarray(rows, np.float64).reshape(-1, 5)
     cx, cy, bw, bh = table[:, 1] * w, table[:, 2] * h, table[:, 3] * w, table[:, 4] * h

@@ -1,0 +1,148 @@
+"""Data YAML files, presets, opening splits and validating labels against the videos."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from transvisdrone.data.dataset_yaml import load_dataset_spec
+from transvisdrone.data.issues import Issues
+from transvisdrone.data.presets import preset_splits
+from transvisdrone.data.sources import load_split
+from transvisdrone.errors import ConfigError, DataError
+
+
+def _copy_video(synth_yaml: Path, folder: Path, name: str, labels: str | None) -> None:
+    """One synthetic video as `folder/name.mp4`, with `labels` as its label file (None: no file)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    shutil.copy(synth_yaml.parent / "synth_000.mp4", folder / f"{name}.mp4")
+    if labels is not None:
+        (folder / f"{name}.txt").write_text(labels)
+
+
+def _yaml(folder: Path, text: str) -> Path:
+    path = folder / "data.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_svanstrom_example_yaml(shared_data: Path, tmp_path: Path, cache_dir: str) -> None:
+    root = shared_data / "svanstrom"
+    if not root.is_dir():
+        pytest.skip(f"{root} is absent (the shared real data is not mounted)")
+    path = _yaml(tmp_path, f"format: dogfight\nroot: {root}\nnames: [drone]\ntest: [ir/IR_DRONE_00*.mp4]\n")
+    videos = load_split(load_dataset_spec(path), "test", cache_dir)
+    assert [v.name for v in videos] == [f"ir/IR_DRONE_00{i}" for i in range(1, 10)]
+    first = videos[0]
+    assert (
+        first.frame_size == (256, 320) and first.num_frames == 301 and first.frame(300).shape == (256, 320, 3)
+    )
+    assert len(first.labels.boxes) == 301 and first.boxes(0)[0].tolist() == [[27, 118, 55, 134]]
+
+
+def test_relative_root_negative_and_unlabelled_entries(
+    synth_yaml: Path, tmp_path: Path, cache_dir: str
+) -> None:
+    data = tmp_path / "videos"
+    _copy_video(synth_yaml, data, "drone", "0,1,10,10,20,20\n")
+    _copy_video(synth_yaml, data, "bird", "")
+    _copy_video(synth_yaml, data / "extra", "raw", None)
+    (tmp_path / "cfg").mkdir()
+    path = _yaml(
+        tmp_path / "cfg",
+        "format: dogfight\nroot: ../videos\nnames: [drone]\n"
+        "train: ['*.mp4', {path: extra/*.mp4, unlabelled: true}]\n",
+    )
+    videos = {v.name: v for v in load_split(load_dataset_spec(path), "train", cache_dir)}
+    assert set(videos) == {"bird", "drone", "extra/raw"}
+    assert videos["bird"].is_labelled(5) and not videos["bird"].labels.boxes
+    assert not videos["extra/raw"].is_labelled(0)
+    assert videos["drone"].is_labelled(3) and len(videos["drone"].boxes(0)[0]) == 1
+
+
+def test_missing_label_file_is_an_error_naming_it(synth_yaml: Path, tmp_path: Path, cache_dir: str) -> None:
+    _copy_video(synth_yaml, tmp_path, "lonely", None)
+    path = _yaml(tmp_path, "format: dogfight\nroot: .\nnames: [drone]\ntrain: ['*.mp4']\n")
+    with pytest.raises(
+        DataError, match=r"lonely.txt: label file not found \(mark the entry `unlabelled: true`"
+    ):
+        load_split(load_dataset_spec(path), "train", cache_dir)
+
+
+@pytest.mark.parametrize(
+    "labels, message",
+    [
+        ("30,1,1,1,5,5\n", r"v.txt:1: frame 30 is beyond the video \(24 frames"),
+        ("0,1,1,1,5,5\n2,1,4,4,4,9\n", r"v.txt:2: frame 2: box 1 \[4.0, 4.0, 4.0, 9.0\] has zero area"),
+        ("3,1,200,10,220,20\n", r"v.txt:1: frame 3: box 1 .* lies wholly outside the 128x96 frame"),
+        ("0,1,1,1,x,5\n", r"v.txt:1: expected comma-separated numbers"),
+    ],
+)
+def test_label_errors_name_file_line_and_frame(
+    synth_yaml: Path, tmp_path: Path, cache_dir: str, labels: str, message: str
+) -> None:
+    _copy_video(synth_yaml, tmp_path, "v", labels)
+    path = _yaml(tmp_path, "format: dogfight\nroot: .\nnames: [drone]\ntrain: [v.mp4]\n")
+    with pytest.raises(DataError, match=message):
+        load_split(load_dataset_spec(path), "train", cache_dir)
+
+
+def test_skip_mode_drops_bad_items_and_counts_them(synth_yaml: Path, tmp_path: Path, cache_dir: str) -> None:
+    _copy_video(synth_yaml, tmp_path, "a", "0,1,-5,-5,10,10\n1,1,4,4,4,9\n2,1,1,1,5,5\n")
+    _copy_video(synth_yaml, tmp_path, "b", "0,1,1,2\n")
+    (tmp_path / "c.mp4").write_bytes(b"not a video")
+    (tmp_path / "c.txt").write_text("")
+    path = _yaml(tmp_path, "format: dogfight\nroot: .\nnames: [drone]\ntrain: ['*.mp4']\n")
+    issues = Issues("skip")
+    videos = load_split(load_dataset_spec(path), "train", cache_dir, issues)
+    assert [v.name for v in videos] == ["a"] and len(issues) == 3
+    a = videos[0]
+    assert (
+        a.boxes(0)[0].tolist() == [[0, 0, 10, 10]] and a.labels.num_clipped == 1
+    )  # past the border: clipped
+    assert 1 not in a.labels.boxes and 2 in a.labels.boxes  # only the bad frame is dropped
+    with pytest.warns(UserWarning, match="skipped 3 bad data item"):
+        issues.warn()
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("format: coco\nnames: [drone]\n", "format must be one of"),
+        ("format: dogfight\nnames: drone\n", "names must be a non-empty list"),
+        ("format: dogfight\nnames: [drone]\ntrian: [a]\n", "unknown key.*trian"),
+        ("format: dogfight\nnames: [drone]\nroot: nowhere\n", "root 'nowhere' is not a folder"),
+        ("format: dogfight\nnames: [drone]\ntrain: [{path: a, span: [0.6, 0.5]}]\n", "span must be"),
+        ("format: dogfight\nnames: [drone]\ntrain: [{path: a, unlabeled: true}]\n", "unknown key.*unlabeled"),
+        ("format: dogfight\nnames: [drone]\npreset: visdrone\n", "unknown preset 'visdrone'"),
+        ("format: mot\nnames: [drone]\npreset: nps\n", "preset 'nps' needs format dogfight or yolo"),
+    ],
+)
+def test_bad_yaml_is_a_config_error(tmp_path: Path, text: str, message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        load_dataset_spec(_yaml(tmp_path, text))
+
+
+def test_pattern_matching_nothing(tmp_path: Path) -> None:
+    spec = load_dataset_spec(_yaml(tmp_path, "format: dogfight\nnames: [drone]\ntest: ['*.mp4']\n"))
+    with pytest.raises(ConfigError, match=r"entry '\*.mp4' matches no dogfight source"):
+        load_split(spec, "test")
+
+
+def test_presets_encode_the_published_protocols(synth_yaml: Path, tmp_path: Path, cache_dir: str) -> None:
+    nps = preset_splits("nps", "dogfight")
+    assert (len(nps["train"]), len(nps["val"]), len(nps["test"])) == (36, 4, 10)
+    assert nps["train"][0] == "Clip_001*" and nps["val"][0] == "Clip_037*" and nps["test"][-1] == "Clip_050*"
+    assert preset_splits("nps", "yolo")["test"][0] == "**/Clip_041_*"
+    for name in ("Video_001", "Video_011"):
+        _copy_video(synth_yaml, tmp_path, name, "0,1,1,1,5,5\n20,1,1,1,5,5\n")
+    spec = load_dataset_spec(
+        _yaml(tmp_path, "format: dogfight\nroot: .\nnames: [drone]\npreset: fl-drones\n")
+    )
+    train, test = load_split(spec, "train", cache_dir), load_split(spec, "test", cache_dir)
+    assert [v.name for v in train] == ["Video_001", "Video_011"] and spec.splits["val"] == []
+    assert train[0].frames_of_interest() == range(0, 12) and test[0].frames_of_interest() == range(12, 24)
+    aot = preset_splits("aot", "aot")
+    assert aot["val"] == ["val_flights.txt"]
