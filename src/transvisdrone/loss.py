@@ -12,9 +12,8 @@ from dataclasses import dataclass
 
 import torch
 from torch import nn
-from torchvision.ops import complete_box_iou_loss
 
-from .ops import cxcywh_to_xyxy
+from .ops import complete_iou
 
 #: The 5 cells a target may be assigned to: its own and, by the sub-cell position, 2 neighbours.
 _OFFSETS = torch.tensor([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]], dtype=torch.float32) * 0.5
@@ -91,7 +90,7 @@ class YoloLoss(nn.Module):
             if img.numel():
                 pxy, pwh, _, pcls = pred[img, anchor, gj, gi].split((2, 2, 1, self.num_classes), 1)
                 pbox = torch.cat((pxy.sigmoid() * 2 - 0.5, (pwh.sigmoid() * 2) ** 2 * self.anchors[i][anchor]), 1)
-                box_loss = complete_box_iou_loss(cxcywh_to_xyxy(pbox), cxcywh_to_xyxy(tbox[:, 1:]), reduction="none")
+                box_loss = 1.0 - complete_iou(pbox, tbox[:, 1:])
                 w = weights[img]
                 lbox = lbox + (box_loss * w).sum() / w.sum().clamp(min=1e-9)
                 tobj[img, anchor, gj, gi] = (1.0 - box_loss).detach().clamp(0)

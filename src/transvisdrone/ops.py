@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import torch
 import torchvision
 
@@ -82,3 +84,23 @@ def non_max_suppression(predictions: torch.Tensor, conf_threshold: float = 0.25,
         kept = torchvision.ops.batched_nms(boxes, scores, classes, iou_threshold)[:max_detections]
         results.append(torch.cat((boxes[kept], scores[kept, None], classes[kept, None].to(boxes.dtype)), dim=1))
     return results
+
+
+def complete_iou(boxes1_cxcywh: torch.Tensor, boxes2_cxcywh: torch.Tensor, eps: float = 1e-7) -> torch.Tensor:
+    """Element-wise CIoU of Tensor[N, 4] pairs (Zheng et al. 2020), with YOLOv5's `eps` guards.
+
+    torchvision's `complete_box_iou_loss` divides by the predicted height unguarded, which turns
+    a collapsed predicted box into NaN; here heights get `eps` as in YOLOv5.
+    """
+    (x1, y1, w1, h1), (x2, y2, w2, h2) = boxes1_cxcywh.unbind(-1), boxes2_cxcywh.unbind(-1)
+    h1, h2 = h1 + eps, h2 + eps
+    inter = ((torch.min(x1 + w1 / 2, x2 + w2 / 2) - torch.max(x1 - w1 / 2, x2 - w2 / 2)).clamp(0)
+             * (torch.min(y1 + h1 / 2, y2 + h2 / 2) - torch.max(y1 - h1 / 2, y2 - h2 / 2)).clamp(0))
+    iou = inter / (w1 * h1 + w2 * h2 - inter + eps)
+    cw = torch.max(x1 + w1 / 2, x2 + w2 / 2) - torch.min(x1 - w1 / 2, x2 - w2 / 2)  # enclosing box
+    ch = torch.max(y1 + h1 / 2, y2 + h2 / 2) - torch.min(y1 - h1 / 2, y2 - h2 / 2)
+    rho2 = (x2 - x1) ** 2 + (y2 - y1) ** 2  # squared centre distance
+    v = (4 / math.pi**2) * (torch.atan(w2 / h2) - torch.atan(w1 / h1)) ** 2
+    with torch.no_grad():
+        alpha = v / (v - iou + (1 + eps))
+    return iou - (rho2 / (cw**2 + ch**2 + eps) + v * alpha)

@@ -21,7 +21,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--workers", type=int, help="data workers per process (default 2)")
     p.add_argument("--seed", type=int, help="seed (default 0)")
     p.add_argument("--out", default="runs/train", help="run folder (default runs/train)")
-    p.add_argument("--resume", metavar="RUN", help="continue the run in folder RUN from its last.ckpt")
+    p.add_argument("--resume", metavar="RUN", help="continue the run in folder RUN from its last.ckpt, with its "
+                   "config and data (only --epochs and --device may be given again)")
     p.set_defaults(func=run)
 
 
@@ -49,12 +50,11 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.resume and not args.data:
         raise ConfigError("--data DATA.yaml is required (or --resume RUN)")
-    values = overrides(args)
-    cfg = load_train_config(args.config, values)
+    cfg = None if args.resume else load_train_config(args.config, overrides(args))
     dist = setup_distributed(args.device)
     out = Path(args.resume or args.out)
     try:
-        trainer = Trainer(cfg, args.data, out, dist, resume=bool(args.resume))
+        trainer = Trainer(cfg, args.data, out, dist, resume=bool(args.resume), epochs=args.epochs)
         best = trainer.run()
     except KeyboardInterrupt:
         return 130

@@ -37,12 +37,14 @@ class TrainingError(TransVisDroneError):
 class Trainer:
     """Train a TransVisDrone model on a data YAML into a run folder."""
 
-    def __init__(self, cfg: TrainConfig, data_yaml: str | Path | None, out_dir: str | Path, dist: DistInfo,
-                 resume: bool = False) -> None:
+    def __init__(self, cfg: TrainConfig | None, data_yaml: str | Path | None, out_dir: str | Path, dist: DistInfo,
+                 resume: bool = False, epochs: int | None = None) -> None:
+        """`cfg` and `data_yaml` are those of a new run; with `resume` both come from `last.ckpt`
+        (`epochs` may extend a resumed run)."""
         self.out, self.dist = Path(out_dir), dist
         state = load_checkpoint(self.out / "last.ckpt") if resume else None
         if state is not None:
-            cfg = TrainConfig(**{**state["train_config"], "epochs": cfg.epochs})
+            cfg = TrainConfig(**{**state["train_config"], "epochs": epochs or state["train_config"]["epochs"]})
             data_yaml = data_yaml or state["data_yaml"]
         self.data_yaml = str(data_yaml)
         self.cfg, self.device, self.log = cfg, dist.device, dist.is_main
@@ -86,14 +88,15 @@ class Trainer:
         set_rng_state(state["rng"])
         run_log.truncate_after(self.out / "results.csv", self.start_epoch)
 
-    def run(self) -> Path:
-        """Train the remaining epochs; returns the path of the best weights."""
+    def run(self, stop_after: int | None = None) -> Path:
+        """Train the remaining epochs (or pause after epoch `stop_after`, 1-based, to be resumed);
+        returns the path of the best weights."""
         if self.log:
             self.out.mkdir(parents=True, exist_ok=True)
             self.cfg.save(self.out / "config.yaml")
         writer = self._tensorboard()
         try:
-            for epoch in range(self.start_epoch, self.cfg.epochs):
+            for epoch in range(self.start_epoch, min(self.cfg.epochs, stop_after or self.cfg.epochs)):
                 row = self.train_epoch(epoch)
                 if self.log:
                     self.end_epoch(epoch, row, writer)
@@ -102,7 +105,7 @@ class Trainer:
                 print(f"\ninterrupted: {self.out / 'last.ckpt'} holds the last finished epoch; "
                       f"continue with --resume {self.out}")
             raise
-        if self.log:
+        if self.log and (stop_after is None or stop_after >= self.cfg.epochs):
             run_log.plot_results(self.out / "results.csv", self.out / "results.png")
         return self.out / "best.safetensors"
 

@@ -1,0 +1,71 @@
+"""End-to-end training: outputs of a run, resume equals an uninterrupted run, clear stops."""
+
+import csv
+
+import pytest
+import torch
+
+from transvisdrone.cli import main
+from transvisdrone.engine.checkpoint import load_checkpoint
+from transvisdrone.engine.distributed import DistInfo
+from transvisdrone.engine.train_config import load_train_config
+from transvisdrone.engine.trainer import Trainer, TrainingError
+from transvisdrone.weights import model_from_weights
+
+TINY = {"model": {"scale": "n", "num_frames": 2, "width_multiple": 0.125}, "workers": 0, "batch": 4,
+        "warmup_min_iters": 2, "lr0": 0.003,
+        "data": {"num_frames": 2, "img_size": 64, "cache_dir": None, "augment": {"mosaic": 0.5}}}
+CPU = DistInfo(0, 1, torch.device("cpu"))
+
+
+def train(synth_yaml, out, epochs, resume=False, stop_after=None, **extra):
+    cfg = load_train_config(None, {**TINY, "epochs": epochs, **extra})
+    return Trainer(cfg, synth_yaml, out, CPU, resume=resume).run(stop_after)
+
+
+def test_cli_run_writes_every_output(synth_yaml, tmp_path, capsys):
+    config = tmp_path / "cfg.yaml"
+    config.write_text("workers: 0\nwarmup_min_iters: 2\nmodel: {width_multiple: 0.125}\n"
+                      "data: {cache_dir: null}\n")
+    out = tmp_path / "run"
+    assert main(["train", "--data", str(synth_yaml), "--model", "n", "--frames", "2", "--img", "64", "--epochs",
+                 "2", "--batch", "4", "--config", str(config), "--out", str(out)]) == 0
+    for name in ("config.yaml", "results.csv", "last.ckpt", "best.safetensors", "results.png"):
+        assert (out / name).is_file(), name
+    rows = list(csv.DictReader((out / "results.csv").open()))
+    assert [r["epoch"] for r in rows] == ["0", "1"] and rows[0]["val/ap50"] != ""
+    assert model_from_weights(out / "best.safetensors").cfg.num_frames == 2
+    assert "val AP50" in capsys.readouterr().out
+
+
+def test_resumed_run_equals_an_uninterrupted_one(synth_yaml, tmp_path):
+    train(synth_yaml, tmp_path / "straight", epochs=2)
+    train(synth_yaml, tmp_path / "split", epochs=2, stop_after=1)
+    first = list(csv.DictReader((tmp_path / "split" / "results.csv").open()))
+    assert len(first) == 1
+    train(synth_yaml, tmp_path / "split", epochs=2, resume=True)
+    a = load_checkpoint(tmp_path / "straight" / "last.ckpt")
+    b = load_checkpoint(tmp_path / "split" / "last.ckpt")
+    assert a["epoch"] == b["epoch"] == 1
+    for key in a["model"]:
+        torch.testing.assert_close(a["model"][key], b["model"][key], rtol=1e-5, atol=1e-6, msg=key)
+    for key in a["ema"]["module"]:
+        torch.testing.assert_close(a["ema"]["module"][key], b["ema"]["module"][key], rtol=1e-5, atol=1e-6)
+    assert len(list(csv.DictReader((tmp_path / "split" / "results.csv").open()))) == 2
+
+
+def test_a_run_of_non_finite_losses_stops_with_a_clear_message(synth_yaml, tmp_path):
+    with pytest.warns(UserWarning, match="non-finite loss"), pytest.raises(TrainingError, match="non-finite"):
+        train(synth_yaml, tmp_path / "nan", epochs=1, loss={"box": float("nan")}, max_bad_steps=3)
+
+
+def test_config_and_data_errors_stop_before_the_first_step(synth_yaml, tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("epochs: 1\nlearning_rate: 0.1\n")
+    assert main(["train", "--data", str(synth_yaml), "--config", str(bad), "--out", str(tmp_path / "r")]) == 2
+    assert "unknown TrainConfig key(s): learning_rate" in capsys.readouterr().err
+    assert main(["train", "--data", str(tmp_path / "missing.yaml"), "--out", str(tmp_path / "r")]) == 2
+    assert "missing.yaml" in capsys.readouterr().err
+    assert main(["train", "--resume", str(tmp_path / "nothing")]) == 2
+    assert "last.ckpt: checkpoint not found" in capsys.readouterr().err
+    assert not (tmp_path / "r" / "last.ckpt").exists()
