@@ -4,16 +4,17 @@ import numpy as np
 import pytest
 import torch
 
-from transvisdrone.api import Detector, causal_clip, frame_to_tensor
+from transvisdrone.api import Detector, frame_to_tensor
+from transvisdrone.data.clips import clip_indices
 from transvisdrone.config import ModelConfig
 from transvisdrone.data.letterbox import letterbox_params
 from transvisdrone.postprocess import postprocess
 
 
 def test_causal_clip_puts_the_frame_of_interest_last_and_repeats_the_first_frame():
-    assert causal_clip(10, 5) == [6, 7, 8, 9, 10]
-    assert causal_clip(2, 5) == [0, 0, 0, 1, 2]
-    assert causal_clip(9, 3, stride=4) == [1, 5, 9]
+    assert clip_indices(10, 5) == [6, 7, 8, 9, 10]
+    assert clip_indices(2, 5) == [0, 0, 0, 1, 2]
+    assert clip_indices(9, 3, stride=4) == [1, 5, 9]
 
 
 def test_predict_equals_running_the_clip_model_frame_by_frame():
@@ -29,7 +30,7 @@ def test_predict_equals_running_the_clip_model_frame_by_frame():
     box = letterbox_params((70, 90), 64, 32, square=False)
     tensors = torch.stack([frame_to_tensor(f, box) for f in frames])
     for f in (0, 4):
-        clip = tensors[causal_clip(f, 3)][None]
+        clip = tensors[clip_indices(f, 3)][None]
         with torch.no_grad():
             raw = [o[:, -1] for o in det.model(clip)]
         expected = postprocess(raw, det.model.head.anchors, det.cfg.strides, [box], conf_threshold=0.2)[0]

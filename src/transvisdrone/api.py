@@ -9,6 +9,7 @@ import numpy as np
 import torch
 
 from .config import ModelConfig
+from .data.clips import clip_indices
 from .data.letterbox import Letterbox, apply_letterbox, letterbox_params
 from .models import TransVisDrone, build_model
 from .postprocess import Detections, postprocess
@@ -23,11 +24,6 @@ def frame_to_tensor(frame: np.ndarray, box: Letterbox) -> torch.Tensor:
         raise ValueError(f"expected an H x W x 3 (BGR) or H x W (grey) frame, got shape {frame.shape}")
     image = apply_letterbox(np.ascontiguousarray(frame), box)[:, :, ::-1]  # BGR -> RGB
     return torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1).float().div_(255.0)
-
-
-def causal_clip(frame: int, num_frames: int, stride: int = 1) -> list[int]:
-    """Indices of the clip ending at `frame`: frame-(T-1)*stride ... frame, indices < 0 clamped to 0."""
-    return [max(frame - (num_frames - 1 - k) * stride, 0) for k in range(num_frames)]
 
 
 class Detector:
@@ -81,7 +77,7 @@ class Detector:
         t = self.cfg.num_frames
         for start in range(0, len(frames), batch_size):
             ends = range(start, min(start + batch_size, len(frames)))
-            index = torch.tensor([causal_clip(f, t) for f in ends], device=self.device).flatten()  # B*T
+            index = torch.tensor([clip_indices(f, t) for f in ends], device=self.device).flatten()  # B*T
             mixed = self.model.mix([level[index] for level in feats])
             last = [level.view(len(ends), t, *level.shape[1:])[:, -1] for level in mixed]  # B,C,H,W
             raw = self.model.head(last)
