@@ -8,6 +8,7 @@ targets contribute objectness negatives only.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -48,12 +49,18 @@ class YoloLoss(nn.Module):
         num_frames: Clip length T.
         img_size: Training input size (scales the objectness gain as YOLOv5 does).
         cfg: Gains and frame weighting.
+        mean_over_processes: Maps a per-process scalar to its mean over processes. Under DDP it
+            makes the box and class losses, means over matched targets, normalise by the mean
+            target count over processes rather than each process's own, so N processes give the
+            gradients of one process with N times the batch.
     """
 
     def __init__(self, anchors: torch.Tensor, strides: tuple[int, ...], num_classes: int, num_frames: int,
-                 img_size: int, cfg: LossConfig | None = None) -> None:
+                 img_size: int, cfg: LossConfig | None = None,
+                 mean_over_processes: Callable[[torch.Tensor], torch.Tensor] | None = None) -> None:
         super().__init__()
         self.cfg = cfg or LossConfig()
+        self.mean_over_processes = mean_over_processes or (lambda x: x)
         levels = len(strides)
         self.register_buffer("anchors", anchors / torch.tensor(strides, dtype=torch.float32).view(-1, 1, 1))
         self.num_classes, self.num_frames = num_classes, num_frames
@@ -87,18 +94,19 @@ class YoloLoss(nn.Module):
         for i, pred in enumerate(preds):
             img, anchor, gj, gi, tbox = self.build_targets(pred.shape, targets.to(device), i)
             tobj = torch.zeros(pred.shape[:4], device=device)
+            w = weights[img]
+            count = self.mean_over_processes(w.sum()).clamp(min=1e-9)  # every process calls it
             if img.numel():
                 pxy, pwh, _, pcls = pred[img, anchor, gj, gi].split((2, 2, 1, self.num_classes), 1)
                 pbox = torch.cat((pxy.sigmoid() * 2 - 0.5, (pwh.sigmoid() * 2) ** 2 * self.anchors[i][anchor]), 1)
                 box_loss = 1.0 - complete_iou(pbox, tbox[:, 1:])
-                w = weights[img]
-                lbox = lbox + (box_loss * w).sum() / w.sum().clamp(min=1e-9)
+                lbox = lbox + (box_loss * w).sum() / count
                 tobj[img, anchor, gj, gi] = (1.0 - box_loss).detach().clamp(0)
                 if self.num_classes > 1:
                     tcls = torch.zeros_like(pcls)
                     tcls[torch.arange(len(img), device=device), tbox[:, 0].long()] = 1.0
                     bce = nn.functional.binary_cross_entropy_with_logits(pcls, tcls, reduction="none").mean(1)
-                    lcls = lcls + (bce * w).sum() / w.sum().clamp(min=1e-9)
+                    lcls = lcls + (bce * w).sum() / count
             obj = nn.functional.binary_cross_entropy_with_logits(pred[..., 4], tobj, reduction="none")
             lobj = lobj + (obj.mean((1, 2, 3)) * weights).mean() * self.balance[i]
         parts = torch.stack((lbox * self.gains[0], lobj * self.gains[1], lcls * self.gains[2]))

@@ -49,3 +49,10 @@ def setup_distributed(device_spec: str | None) -> DistInfo:
 def cleanup_distributed() -> None:
     if dist.is_initialized():
         dist.destroy_process_group()
+
+
+def mean_over_processes(value: torch.Tensor) -> torch.Tensor:
+    """Mean of a scalar tensor over all processes (no gradient flows through it)."""
+    value = value.detach().clone()
+    dist.all_reduce(value)
+    return value / dist.get_world_size()

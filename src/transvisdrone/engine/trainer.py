@@ -23,7 +23,7 @@ from ..models import build_model
 from ..weights import save_weights
 from . import run_log
 from .checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
-from .distributed import DistInfo
+from .distributed import DistInfo, mean_over_processes
 from .optim import ModelEMA, learning_rate, parameter_groups
 from .setup import build_datasets, eval_loader, freeze_norm_layers, initial_model, train_loader
 from .train_config import TrainConfig
@@ -64,7 +64,8 @@ class Trainer:
         self.ema = ModelEMA(self.model, cfg.ema_decay) if cfg.ema_decay > 0 else None
         mcfg = self.model.cfg
         self.loss = YoloLoss(self.model.head.anchors, mcfg.strides, mcfg.num_classes, mcfg.num_frames,
-                             cfg.data.img_size, cfg.loss).to(self.device)
+                             cfg.data.img_size, cfg.loss, mean_over_processes if self.world > 1 else None)
+        self.loss.to(self.device)
         self.start_epoch, self.best_ap = 0, -1.0
         if state is not None:
             self._restore(state)
