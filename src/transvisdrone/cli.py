@@ -18,6 +18,7 @@ COMMANDS: dict[str, str] = {
     "aot-eval": "aot_eval",
     "synth": "synth",
     "data": "data",
+    "val": "val",
 }
 
 

@@ -1,0 +1,150 @@
+"""`transvisdrone val`: evaluate a detector on a split with the field's protocols."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from ..data.config import default_cache_dir
+from ..errors import ConfigError, DataError
+from ..metrics_frames import FramePredictions, FrameTruth
+
+if TYPE_CHECKING:
+    from ..metrics import Metrics
+
+
+def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
+    p = subparsers.add_parser(name, help="evaluate a detector on a split (AP, P/R/F1, FPPI, encounters)",
+                              description="Run the detector over every video of a split, one causal clip per "
+                                          "scored frame, and score it (or re-score a predictions.json).")
+    p.add_argument("--weights", type=Path, help="weights file (.safetensors); not needed with --predictions")
+    p.add_argument("--data", type=Path, help="data YAML")
+    p.add_argument("--split", default="test", help="split to evaluate (default test)")
+    p.add_argument("--img", type=int, default=640, help="longer side of the network input (default 640)")
+    p.add_argument("--every", type=int, default=4,
+                   help="score every k-th frame of interest (default 4, the Dogfight protocol)")
+    p.add_argument("--conf", type=float, default=0.001, help="score threshold before NMS (default 0.001)")
+    p.add_argument("--iou", type=float, default=0.6, help="NMS IoU threshold (default 0.6)")
+    p.add_argument("--batch", type=int, default=8, help="frames per backbone batch (default 8)")
+    p.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    p.add_argument("--cache-dir", default=default_cache_dir(), help="decoded-frame cache folder")
+    p.add_argument("--out", type=Path, default=Path("runs/val"), help="output folder (default runs/val)")
+    p.add_argument("--json-out", type=Path, help="also write metrics.json's contents to this file")
+    p.add_argument("--predictions", type=Path,
+                   help="re-score this predictions.json instead of running a model")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.set_defaults(func=run)
+
+
+def _encounters(truths: list[FrameTruth], predictions: list[FramePredictions], fps: dict[str, float],
+                conf: float | None) -> tuple[dict[str, object] | None, str | None]:
+    """(the encounter-rate report, None) where defined, else (None, why not)."""
+    from ..metrics_encounters import encounter_rate
+
+    if conf is None:
+        return None, "no operating point (no target or no detection)"
+    missing = sorted({t.video for t in truths} - set(fps))
+    if missing:
+        return None, f"no fps for video(s) {', '.join(missing[:3])}"
+    try:
+        return encounter_rate(truths, predictions, fps, conf).to_dict(), None
+    except DataError as err:
+        return None, str(err)
+
+
+def build_report(truths: list[FrameTruth], predictions: list[FramePredictions], fps: dict[str, float]
+                 ) -> tuple[Metrics, dict[str, object]]:
+    """(`Metrics`, metrics.json's dict) of scored frames: protocol metrics, legacy AP, encounter rate."""
+    from ..metrics import evaluate
+    from ..metrics_legacy import legacy_published_ap
+
+    if not truths:
+        raise DataError("no scored frame: the split has no labelled frame of interest on the --every grid")
+    metrics = evaluate(truths, predictions)
+    report = metrics.to_dict()
+    report["legacy_published_ap"] = legacy_published_ap(truths, predictions)
+    encounters, why = _encounters(truths, predictions, fps, metrics.conf_best_f1)
+    report["encounter_rate"] = None if encounters is None else encounters["rate"]
+    report["encounters"] = encounters if encounters is not None else {"undefined": why}
+    return metrics, report
+
+
+def _fmt(value: object, digits: int = 4) -> str:
+    return "n/a" if value is None else f"{value:.{digits}f}"
+
+
+def format_table(report: dict) -> str:
+    """metrics.json's headline numbers as a readable table."""
+    legacy = report["legacy_published_ap"]
+    rows = [("AP50 (11-point, paper)", report["ap50"]), ("AP50 (all-point)", report["ap50_all_point"]),
+            ("AP50 (COCO 101-point)", report["ap50_coco"]), ("AP50:95", report["ap50_95"]),
+            ("precision @ best F1", report["precision"]), ("recall @ best F1", report["recall"]),
+            ("F1 (best)", report["f1"]), ("FPPI @ best F1", report["fppi"]),
+            ("encounter rate (3 s)", report["encounter_rate"]),
+            ("AP50 as the published code printed", legacy["ap50"])]
+    rows += [(f"recall, targets {name} px ({report['targets_by_size'][name]})", value)
+             for name, value in report["recall_by_size"].items()]
+    lines = [f"scored frames {report['frames']}, targets {report['targets']},"
+             f" detections {report['predictions']}"]
+    lines += [f"  {name:<40}{_fmt(value):>10}" for name, value in rows]
+    if report.get("fps") is not None:
+        lines.append(f"  speed: {report['fps']:.2f} scored frames/s, {report['fps_processed']:.2f} frames/s"
+                     f" through backbone + neck ({report['seconds']:.1f} s)")
+    return "\n".join(lines)
+
+
+def _evaluate(args: argparse.Namespace
+              ) -> tuple[list[FrameTruth], list[FramePredictions], dict[str, float], dict[str, object]]:
+    """Run the model over the split: (truths, predictions, fps per video, timing dict)."""
+    from ..api import Detector
+    from ..data.dataset_yaml import load_dataset_spec
+    from ..data.sources import load_split
+    from ..evaluation import EvalSettings, evaluate_videos
+    from ..predictions_file import write_predictions_file
+
+    if args.weights is None or args.data is None:
+        raise ConfigError("val needs --weights and --data (or --predictions FILE to re-score)")
+    if args.every < 1 or args.batch < 1 or args.img < 32:
+        raise ConfigError(f"need --every >= 1, --batch >= 1, --img >= 32; got {args.every}, {args.batch},"
+                          f" {args.img}")
+    spec = load_dataset_spec(args.data)
+    if args.split not in spec.splits:
+        raise ConfigError(f"{args.data}: no split {args.split!r}; it has {', '.join(spec.splits) or 'none'}")
+    detector = Detector.from_weights(args.weights, args.device)
+    videos = load_split(spec, args.split, args.cache_dir)
+    settings = EvalSettings(img_size=args.img, conf=args.conf, iou=args.iou, batch_size=args.batch)
+    result = evaluate_videos(detector, videos, args.every, settings, progress=not args.no_progress)
+    write_predictions_file(args.out / "predictions.json", result.truths, result.predictions, result.fps)
+    timing = {"fps": result.scored_per_second, "fps_processed": result.processed_per_second,
+              "seconds": result.seconds, "frames_processed": result.frames_processed,
+              "unlabelled_skipped": result.unlabelled_skipped, "videos": len(videos),
+              "settings": {"weights": str(args.weights), "data": str(args.data), "split": args.split,
+                           "every": args.every, "img": args.img, "conf": args.conf, "iou": args.iou,
+                           "num_frames": detector.cfg.num_frames, "device": str(detector.device)}}
+    return result.truths, result.predictions, result.fps, timing
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..metrics_curves import save_curves
+    from ..predictions_file import read_predictions_file
+
+    if args.predictions is not None:
+        contents = read_predictions_file(args.predictions)
+        truths, predictions, fps = contents.truths, contents.predictions, contents.fps
+        timing = {"fps": None, "fps_processed": None, "settings": {"predictions": str(args.predictions)}}
+    else:
+        truths, predictions, fps, timing = _evaluate(args)
+    metrics, report = build_report(truths, predictions, fps)
+    report.update(timing)
+    print(format_table(report))
+    args.out.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(report, indent=1) + "\n"
+    (args.out / "metrics.json").write_text(text, encoding="utf-8")
+    if args.json_out is not None:
+        args.json_out.parent.mkdir(parents=True, exist_ok=True)
+        args.json_out.write_text(text, encoding="utf-8")
+    save_curves(metrics, args.out)
+    print(f"results written to {args.out}")
+    return 0

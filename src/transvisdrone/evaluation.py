@@ -1,0 +1,192 @@
+"""Evaluation over the videos of a split: the detector on each scored frame's causal clip.
+
+Frames are read in order. Each frame's backbone + neck features are computed once, kept only
+while a pending clip still needs them, and reused by every clip they appear in; the temporal
+blocks, head and NMS run for the scored frames only. Frame f is scored on
+`clip_indices(f, T, 1)`, the clip training and `Detector.predict` use.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from .api import Detector, frame_to_tensor
+from .data.clips import clip_indices, eval_frames
+from .data.letterbox import Letterbox, letterbox_params
+from .data.video import Video
+from .errors import DataError
+from .metrics_frames import FramePredictions, FrameTruth
+from .postprocess import Detections, postprocess
+
+__all__ = ["EvalResult", "EvalSettings", "detect_video", "evaluate_videos", "scored_frames"]
+
+
+@dataclass(frozen=True)
+class EvalSettings:
+    """Inference settings of an evaluation.
+
+    Attributes:
+        img_size: Longer side of the network input, in pixels.
+        conf: Score threshold before NMS (low, so the PR curve reaches high recall).
+        iou: NMS IoU threshold.
+        batch_size: Frames per backbone batch and clips per temporal batch.
+        max_detections: Detections kept per frame.
+    """
+
+    img_size: int = 640
+    conf: float = 0.001
+    iou: float = 0.6
+    batch_size: int = 8
+    max_detections: int = 300
+
+
+@dataclass
+class EvalResult:
+    """Ground truth and detections of every scored frame, with timing.
+
+    Attributes:
+        truths: One per scored frame.
+        predictions: One per scored frame, boxes in original-frame pixels.
+        fps: Frame rate per video name (videos whose reader knows it).
+        seconds: Wall time of reading, inference and postprocessing.
+        frames_processed: Frames read and run through backbone + neck.
+        unlabelled_skipped: Frames of interest on the `every` grid left out for lack of labels.
+    """
+
+    truths: list[FrameTruth]
+    predictions: list[FramePredictions]
+    fps: dict[str, float]
+    seconds: float
+    frames_processed: int
+    unlabelled_skipped: int
+
+    @property
+    def scored_per_second(self) -> float:
+        """Scored frames per second of wall time."""
+        return len(self.truths) / self.seconds if self.seconds > 0 else 0.0
+
+    @property
+    def processed_per_second(self) -> float:
+        """Frames through backbone + neck per second of wall time."""
+        return self.frames_processed / self.seconds if self.seconds > 0 else 0.0
+
+
+def scored_frames(video: Video, every: int = 1) -> list[int]:
+    """The labelled frames of interest with `frame % every == 0` (unlabelled ones cannot be scored)."""
+    return [f for f in eval_frames(video, every) if video.is_labelled(f)]
+
+
+def _read(video: Video, index: int) -> np.ndarray:
+    """Frame `index` of `video`, checked against the video's frame size."""
+    frame = video.frame(index)
+    if frame.shape[:2] != tuple(video.frame_size):
+        raise DataError(f"video {video.name!r} frame {index}: size {frame.shape[:2]},"
+                        f" expected {video.frame_size}")
+    return frame
+
+
+def _run_clips(detector: Detector, store: dict[int, list[torch.Tensor]], clips: list[list[int]],
+               box: Letterbox, settings: EvalSettings) -> list[Detections]:
+    """Temporal blocks, head and NMS for B clips whose frames' features are in `store`.
+
+    `store` maps a frame index to its per-level features Tensor[C_l, H_l, W_l].
+    """
+    model, t = detector.model, detector.cfg.num_frames
+    levels = len(next(iter(store.values())))
+    feats = [torch.stack([store[i][level] for clip in clips for i in clip]) for level in range(levels)]  # B*T
+    mixed = model.mix(feats)
+    last = [x.view(len(clips), t, *x.shape[1:])[:, -1] for x in mixed]  # per level [B, C, H, W]
+    raw = model.head(last)
+    return postprocess(raw, model.head.anchors, detector.cfg.strides, [box] * len(clips), settings.conf,
+                       settings.iou, settings.max_detections)
+
+
+@torch.inference_mode()
+def detect_video(detector: Detector, video: Video, frames: Sequence[int],
+                 settings: EvalSettings = EvalSettings(), on_scored: Callable[[int], None] | None = None
+                 ) -> tuple[list[Detections], int]:
+    """Detections of `frames` of one video, each on its causal clip, with cached per-frame features.
+
+    Args:
+        detector: The model (eval mode) and its device.
+        video: The video; frames are read in increasing order, each at most once.
+        frames: Scored frames, increasing.
+        settings: Input size, thresholds and batch size.
+        on_scored: Called with the number of frames just scored (progress).
+
+    Returns:
+        (one `Detections` per scored frame in original-frame pixels, frames run through backbone + neck).
+    """
+    clips = [clip_indices(f, detector.cfg.num_frames, 1) for f in frames]
+    needed = sorted({i for clip in clips for i in clip})
+    box = letterbox_params(video.frame_size, settings.img_size, max(detector.cfg.strides), square=False)
+    store: dict[int, list[torch.Tensor]] = {}
+    results: list[Detections] = []
+    ready = 0  # clips[:ready] have every frame's features
+    for start in range(0, len(needed), settings.batch_size):
+        chunk = needed[start:start + settings.batch_size]
+        batch = torch.stack([frame_to_tensor(_read(video, i), box) for i in chunk]).to(detector.device)
+        for i, *levels in zip(chunk, *detector.model.extract(batch), strict=True):
+            store[i] = levels
+        while ready < len(clips) and clips[ready][-1] <= chunk[-1]:
+            ready += 1
+        final = start + settings.batch_size >= len(needed)
+        while ready - len(results) >= settings.batch_size or (final and ready > len(results)):
+            batch_clips = clips[len(results):min(ready, len(results) + settings.batch_size)]
+            results += _run_clips(detector, store, batch_clips, box, settings)
+            if on_scored is not None:
+                on_scored(len(batch_clips))
+        if len(results) < len(clips):  # drop features no pending clip needs
+            for i in [i for i in store if i < clips[len(results)][0]]:
+                del store[i]
+    return results, len(needed)
+
+
+def _frame_pair(video: Video, frame: int, det: Detections) -> tuple[FrameTruth, FramePredictions]:
+    boxes, classes = video.boxes(frame)
+    return (FrameTruth(video.name, frame, boxes, classes),
+            FramePredictions(video.name, frame, det.boxes_xyxy, det.scores, det.classes))
+
+
+def evaluate_videos(detector: Detector, videos: Sequence[Video], every: int = 1,
+                    settings: EvalSettings = EvalSettings(), progress: bool = True) -> EvalResult:
+    """Run the detector over every video and pair its detections with the ground truth.
+
+    Args:
+        detector: The model and its device.
+        videos: The split's videos.
+        every: Score every `every`-th frame of interest (`frame % every == 0`); earlier frames
+            still serve as clip context.
+        settings: Input size, thresholds and batch size.
+        progress: Show a progress bar of scored frames and videos done.
+
+    Returns:
+        The `EvalResult`.
+    """
+    if every < 1:
+        raise ValueError(f"every must be >= 1, got {every}")
+    plan = [(video, scored_frames(video, every)) for video in videos]
+    skipped = sum(len(eval_frames(v, every)) - len(frames) for v, frames in plan)
+    truths: list[FrameTruth] = []
+    predictions: list[FramePredictions] = []
+    processed = 0
+    bar = tqdm(total=sum(len(frames) for _, frames in plan), unit="frame", disable=not progress)
+    begin = time.perf_counter()
+    with bar:
+        for n, (video, frames) in enumerate(plan, 1):
+            bar.set_description(f"video {n}/{len(plan)} {video.name}")
+            detections, count = detect_video(detector, video, frames, settings, bar.update)
+            processed += count
+            for frame, det in zip(frames, detections, strict=True):
+                truth, pred = _frame_pair(video, frame, det)
+                truths.append(truth)
+                predictions.append(pred)
+    seconds = time.perf_counter() - begin
+    fps = {v.name: float(v.fps) for v in videos if v.fps and v.fps > 0}
+    return EvalResult(truths, predictions, fps, seconds, processed, skipped)

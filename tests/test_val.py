@@ -1,0 +1,142 @@
+"""The `val` command and the cached-feature evaluation loop."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from transvisdrone.api import Detector, frame_to_tensor
+from transvisdrone.cli import main
+from transvisdrone.config import ModelConfig
+from transvisdrone.data.clips import clip_indices
+from transvisdrone.data.dataset_yaml import load_dataset_spec
+from transvisdrone.data.letterbox import letterbox_params
+from transvisdrone.data.sources import load_split
+from transvisdrone.evaluation import EvalSettings, detect_video, evaluate_videos
+from transvisdrone.models import build_model
+from transvisdrone.postprocess import Detections, postprocess
+from transvisdrone.weights import save_weights
+
+KEYS = ("ap50", "ap50_all_point", "ap50_coco", "ap50_95", "precision", "recall", "f1", "fppi", "frames",
+        "targets", "fps", "fps_processed", "recall_by_size", "legacy_published_ap", "encounter_rate")
+TIMING = ("fps", "fps_processed", "seconds", "frames_processed", "unlabelled_skipped", "videos", "settings")
+
+
+@pytest.fixture(scope="module")
+def weights(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("weights") / "tiny.safetensors"
+    save_weights(build_model(ModelConfig.preset("n", num_frames=3, width_multiple=0.125)), path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def val_run(tmp_path_factory: pytest.TempPathFactory, synth_yaml: Path, weights: Path) -> Path:
+    out = tmp_path_factory.mktemp("val")
+    argv = ["val", "--weights", str(weights), "--data", str(synth_yaml), "--split", "test", "--img", "128",
+            "--every", "4", "--out", str(out / "run"), "--json-out", str(out / "copy.json"), "--no-progress",
+            "--cache-dir", str(out / "cache")]
+    assert main(argv) == 0
+    return out
+
+
+def _naive(detector: Detector, video, frames: list[int], settings: EvalSettings) -> list[Detections]:
+    """The full clip model once per scored frame: T backbone passes each."""
+    box = letterbox_params(video.frame_size, settings.img_size, max(detector.cfg.strides), square=False)
+    results = []
+    with torch.inference_mode():
+        for f in frames:
+            indices = clip_indices(f, detector.cfg.num_frames)
+            clip = torch.stack([frame_to_tensor(video.frame(i), box) for i in indices])
+            raw = [level[:, -1] for level in detector.model(clip[None])]
+            results += postprocess(raw, detector.model.head.anchors, detector.cfg.strides, [box],
+                                   settings.conf, settings.iou, settings.max_detections)
+    return results
+
+
+def test_val_writes_every_output(val_run: Path, synth_yaml: Path) -> None:
+    run = val_run / "run"
+    for name in ("metrics.json", "predictions.json", "pr_curve.png", "f1_curve.png", "fppi_curve.png"):
+        assert (run / name).is_file(), name
+    report = json.loads((run / "metrics.json").read_text())
+    assert all(k in report for k in KEYS)
+    assert report == json.loads((val_run / "copy.json").read_text())
+    assert set(report["recall_by_size"]) == {"<16", "16-32", "32-64", ">64"}
+    assert "ap50" in report["legacy_published_ap"]
+    assert report["fps"] > 0 and report["fps_processed"] >= report["fps"]
+    videos = load_split(load_dataset_spec(synth_yaml), "test")
+    expected = sum(len([f for f in v.frames_of_interest() if f % 4 == 0]) for v in videos)
+    assert report["frames"] == expected
+
+
+def test_every_scores_every_kth_frame(val_run: Path) -> None:
+    frames = json.loads((val_run / "run" / "predictions.json").read_text())["frames"]
+    scored = sorted(e["frame"] for e in frames)
+    assert scored and all(f % 4 == 0 for f in scored)
+    assert scored == list(range(0, scored[-1] + 1, 4))
+
+
+def test_rescoring_predictions_gives_identical_metrics(val_run: Path, tmp_path: Path) -> None:
+    source = val_run / "run" / "predictions.json"
+    assert main(["val", "--predictions", str(source), "--out", str(tmp_path)]) == 0
+    first = json.loads((val_run / "run" / "metrics.json").read_text())
+    second = json.loads((tmp_path / "metrics.json").read_text())
+    assert second["fps"] is None
+    def scores(report: dict) -> dict:
+        return {k: v for k, v in report.items() if k not in TIMING}
+
+    assert scores(first) == scores(second)
+    assert (tmp_path / "pr_curve.png").is_file()
+
+
+def test_cached_features_match_full_clip_model(synth_yaml: Path, weights: Path) -> None:
+    detector = Detector.from_weights(weights)
+    video = load_split(load_dataset_spec(synth_yaml), "val")[0]
+    frames = [0, 1, 3, 7, 8, 9, 15]
+    # no suppression and no cap: an untrained model's tied scores make NMS's choice among equals arbitrary
+    settings = EvalSettings(img_size=128, conf=0.01, iou=1.0, batch_size=3, max_detections=10_000)
+    cached, processed = detect_video(detector, video, frames, settings)
+    assert processed == len({i for f in frames for i in clip_indices(f, 3)})
+    naive = _naive(detector, video, frames, settings)
+    assert len(cached) == len(naive) == len(frames)
+    for a, b in zip(cached, naive, strict=True):
+        assert len(a.scores) == len(b.scores) > 0
+        assert _distance(a, b) < 1e-3 and _distance(b, a) < 1e-3
+
+
+def _distance(a: Detections, b: Detections) -> float:
+    """Largest distance from a detection of `a` to its nearest in `b`, over (class, score, box) rows."""
+    rows_a, rows_b = (np.concatenate([d.classes[:, None] * 1e3, d.scores[:, None], d.boxes_xyxy], axis=1)
+                      for d in (a, b))
+    return float(np.abs(rows_a[:, None] - rows_b[None]).max(axis=2).min(axis=1).max())
+
+
+def test_evaluate_videos_counts(synth_yaml: Path, weights: Path) -> None:
+    detector = Detector.from_weights(weights)
+    videos = load_split(load_dataset_spec(synth_yaml), "val")
+    result = evaluate_videos(detector, videos, every=1, settings=EvalSettings(img_size=128), progress=False)
+    assert len(result.truths) == len(result.predictions) == sum(len(v.frames_of_interest()) for v in videos)
+    assert result.frames_processed == len(result.truths)  # every frame scored: each read once
+    assert set(result.fps) == {v.name for v in videos}
+
+
+@pytest.mark.parametrize("case", ["missing_weights", "missing_split", "no_inputs", "bad_predictions"])
+def test_errors_exit_2(case: str, synth_yaml: Path, weights: Path, tmp_path: Path,
+                       capsys: pytest.CaptureFixture[str]) -> None:
+    base = ["val", "--out", str(tmp_path / "out"), "--no-progress", "--img", "128"]
+    argv = {
+        "missing_weights": base + ["--weights", str(tmp_path / "none.safetensors"),
+                                   "--data", str(synth_yaml)],
+        "missing_split": base + ["--weights", str(weights), "--data", str(synth_yaml), "--split", "holdout"],
+        "no_inputs": base + ["--data", str(synth_yaml)],
+        "bad_predictions": base + ["--predictions", str(tmp_path / "none.json")],
+    }[case]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    named = {"missing_weights": "none.safetensors", "missing_split": "holdout", "no_inputs": "--weights",
+             "bad_predictions": "none.json"}[case]
+    assert "error" in err and named in err
