@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
+import cv2
+import numpy as np
 import pytest
 
+from transvisdrone.cli import main
 from transvisdrone.data.dataset_yaml import load_dataset_spec
 from transvisdrone.data.issues import Issues
 from transvisdrone.data.presets import preset_splits
@@ -28,7 +32,9 @@ def _yaml(folder: Path, text: str) -> Path:
     return path
 
 
-def test_svanstrom_example_yaml(shared_data: Path, tmp_path: Path, cache_dir: str) -> None:
+def test_svanstrom_example_yaml(
+    shared_data: Path, tmp_path: Path, cache_dir: str, capsys: pytest.CaptureFixture[str]
+) -> None:
     root = shared_data / "svanstrom"
     if not root.is_dir():
         pytest.skip(f"{root} is absent (the shared real data is not mounted)")
@@ -40,6 +46,9 @@ def test_svanstrom_example_yaml(shared_data: Path, tmp_path: Path, cache_dir: st
         first.frame_size == (256, 320) and first.num_frames == 301 and first.frame(300).shape == (256, 320, 3)
     )
     assert len(first.labels.boxes) == 301 and first.boxes(0)[0].tolist() == [[27, 118, 55, 134]]
+    assert main(["data", "check", str(path), "--json", "--cache-dir", cache_dir]) == 0  # cache already built
+    test = json.loads(capsys.readouterr().out)["splits"]["test"]
+    assert (test["videos"], test["frames"], test["labelled_frames"], test["boxes"]) == (9, 2788, 2788, 2788)
 
 
 def test_relative_root_negative_and_unlabelled_entries(
@@ -146,3 +155,68 @@ def test_presets_encode_the_published_protocols(synth_yaml: Path, tmp_path: Path
     assert train[0].frames_of_interest() == range(0, 12) and test[0].frames_of_interest() == range(12, 24)
     aot = preset_splits("aot", "aot")
     assert aot["val"] == ["val_flights.txt"]
+
+
+def _png(path: Path, size: tuple[int, int] = (48, 64)) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), np.full((*size, 3), 90, np.uint8))
+
+
+def test_yolo_mot_and_aot_splits(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    yolo = tmp_path / "yolo"
+    for clip in (41, 42):
+        for f in range(1, 4):
+            _png(yolo / "images" / "test" / f"Clip_{clip:03d}_{f:05d}.png")
+    (yolo / "labels" / "test").mkdir(parents=True)
+    (yolo / "labels" / "test" / "Clip_041_00002.txt").write_text("0 0.5 0.5 0.25 0.25\n")
+    (yolo / "labels" / "test" / "Clip_042_00001.txt").write_text("")
+    spec = load_dataset_spec(
+        _yaml(yolo, "format: yolo\nroot: .\nnames: [drone]\npreset: nps\ntest: ['**/Clip_04[12]_*']\n")
+    )
+    videos = load_split(spec, "test")
+    assert [v.name for v in videos] == ["images/test/Clip_041", "images/test/Clip_042"]
+    assert videos[0].boxes(1)[0].tolist() == [[24, 18, 40, 30]] and videos[0].num_frames == 3
+
+    seq = tmp_path / "mot" / "seq1"
+    for f in range(1, 5):
+        _png(seq / "img1" / f"{f:06d}.jpg")
+    (seq / "gt").mkdir()
+    (seq / "gt" / "gt.txt").write_text("2,1,10,10,8,6,1,1,1\n")
+    (seq / "seqinfo.ini").write_text("[Sequence]\nframeRate=25\n")
+    spec = load_dataset_spec(_yaml(tmp_path / "mot", "format: mot\nroot: .\nnames: [drone]\ntrain: [seq*]\n"))
+    (mot,) = load_split(spec, "train")
+    assert (mot.name, mot.fps, mot.num_frames) == ("seq1", 25.0, 4) and mot.boxes(1)[0].tolist() == [
+        [10, 10, 18, 16]
+    ]
+
+    aot = tmp_path / "aot"
+    entities = [
+        {
+            "blob": {"frame": f, "range_distance_m": 300.0},
+            "id": "Drone1",
+            "bb": [5, 5, 10, 8],
+            "img_name": f"{f}.png",
+        }
+        for f in (1, 2, 3)
+    ]
+    (aot).mkdir()
+    (aot / "groundtruth.json").write_text(
+        json.dumps({"samples": {"flightA": {"entities": entities}, "flightB": {"entities": entities[:1]}}})
+    )
+    for flight in ("flightA", "flightB"):
+        for f in (1, 2, 3):
+            _png(aot / "Images" / flight / f"{f}.png")
+    (aot / "train_flights.txt").write_text("flightA\n")
+    (aot / "val_flights.txt").write_text("flightB\n")
+    (aot / "test_flights.txt").write_text("flightC\n")
+    path = _yaml(aot, "format: aot\nroot: .\nnames: [airborne]\npreset: aot\n")
+    spec = load_dataset_spec(path)
+    (flight,) = load_split(spec, "train")
+    assert flight.name == "flightA" and flight.boxes(2)[0].tolist() == [[5, 5, 15, 13]]
+    assert [v.name for v in load_split(spec, "val")] == ["flightB"]
+    with pytest.raises(DataError, match="test_flights.txt: flight\\(s\\) flightC are not in"):
+        load_split(spec, "test")
+    (aot / "test_flights.txt").write_text("flightA\n")
+    (aot / "Images" / "flightA" / "3.png").unlink()
+    assert main(["data", "check", str(path), "--cache-dir", str(tmp_path / "cache")]) == 1
+    assert "flightA: 1 frame file(s) missing or empty" in capsys.readouterr().out

@@ -1,5 +1,5 @@
-"""`transvisdrone data check|show DATA.yaml`: validate a dataset and print its statistics, or draw
-a frame's boxes (or a clip's augmented frames) to a PNG."""
+"""`transvisdrone data check|show|bench DATA.yaml`: validate a dataset and print its statistics,
+draw a frame's boxes (or a clip's augmented frames) to a PNG, or time the clip loader."""
 
 from __future__ import annotations
 
@@ -11,9 +11,16 @@ import cv2
 import numpy as np
 
 from ..data.config import DataConfig, default_cache_dir
-from ..data.dataset import ClipDataset
+from ..data.dataset import ClipDataset, build_dataset, build_loader
 from ..data.dataset_yaml import SPLITS, load_dataset_spec
-from ..data.inspection import SIZE_BINS, render_clip, render_frame, split_stats
+from ..data.inspection import (
+    SIZE_BINS,
+    loader_throughput,
+    missing_frames,
+    render_clip,
+    render_frame,
+    split_stats,
+)
 from ..data.issues import Issues
 from ..data.sources import load_split
 from ..data.video import Video
@@ -57,7 +64,19 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     )
     show.add_argument("--seed", type=int, default=0, help="seed of the augmentation draw")
     show.add_argument("--out", help="output PNG (default NAME_FRAME.png in the current folder)")
-    for q in (check, show):
+    bench = sub.add_parser("bench", help="time the clip loader (clips/s) on a split")
+    bench.add_argument("data", help="data YAML")
+    bench.add_argument("--split", choices=SPLITS, default="train", help="split (default train)")
+    bench.add_argument(
+        "--eval", action="store_true", help="evaluation walk (letterbox only) instead of training"
+    )
+    bench.add_argument("--num-frames", type=int, default=5, help="clip length T (default 5)")
+    bench.add_argument("--img-size", type=int, default=640, help="input size (default 640)")
+    bench.add_argument("--workers", type=int, default=2, help="loader worker processes (default 2)")
+    bench.add_argument("--batch", type=int, default=4, help="clips per batch (default 4)")
+    bench.add_argument("--batches", type=int, default=25, help="batches timed after 2 warm-up batches")
+    bench.add_argument("--json", action="store_true", help="print the result as JSON")
+    for q in (check, show, bench):
         q.add_argument("--cache-dir", default=default_cache_dir(), help="decoded-frame cache folder")
     p.set_defaults(func=run)
 
@@ -76,11 +95,12 @@ def _table(stats: dict[str, dict]) -> str:
 def _check(args: argparse.Namespace) -> int:
     spec = load_dataset_spec(args.data)
     issues = Issues("skip")  # report every problem, not only the first
-    stats = {
-        split: split_stats(load_split(spec, split, args.cache_dir, issues))
-        for split, entries in spec.splits.items()
-        if entries
-    }
+    stats = {}
+    for split, entries in spec.splits.items():
+        if entries:
+            videos = load_split(spec, split, args.cache_dir, issues)
+            issues.messages += missing_frames(videos)
+            stats[split] = split_stats(videos)
     if args.json:
         print(json.dumps({"splits": stats, "problems": issues.messages}, indent=2))
     else:
@@ -125,5 +145,30 @@ def _show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench(args: argparse.Namespace) -> int:
+    cfg = DataConfig(img_size=args.img_size, num_frames=args.num_frames, cache_dir=args.cache_dir)
+    dataset = build_dataset(args.data, args.split, cfg, train=not args.eval)
+    result = loader_throughput(build_loader(dataset, args.batch, args.workers, shuffle=True), args.batches)
+    result.update(
+        split=args.split,
+        train=not args.eval,
+        num_frames=args.num_frames,
+        img_size=args.img_size,
+        workers=args.workers,
+        batch=args.batch,
+    )
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        mode = "eval" if args.eval else "train (augmented)"
+        print(
+            f"{result['clips_per_s']:.1f} clips/s ({mode}, T={args.num_frames}, {args.img_size} px, "
+            f"{args.workers} workers, batch {args.batch}; "
+            f"{result['clips']} clips in {result['seconds']:.1f} s)"
+        )
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
-    return _check(args) if args.data_command == "check" else _show(args)
+    actions = {"check": _check, "show": _show, "bench": _bench}
+    return actions[args.data_command](args)

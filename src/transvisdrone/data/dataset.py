@@ -14,9 +14,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import DataLoader, Dataset, get_worker_info
 
 from ..errors import DataError
 from .clips import Clip, clip_indices, draw_train_frames, eval_frames, frame_pools, read_clip
@@ -52,6 +53,34 @@ class ClipSample:
     labelled: torch.Tensor
 
 
+def _planar_rgb(frames: list[np.ndarray]) -> torch.Tensor:
+    """T arrays [H, W, 3] uint8 BGR -> Tensor[T, 3, H, W] uint8 RGB.
+
+    cv2.split into a preallocated array is about 4x faster than a numpy transpose copy.
+    """
+    out = np.empty((len(frames), 3, *frames[0].shape[:2]), np.uint8)
+    for t, frame in enumerate(frames):
+        out[t, 2], out[t, 1], out[t, 0] = cv2.split(frame)
+    return torch.from_numpy(out)
+
+
+def _float_batch(clips: list[torch.Tensor]) -> torch.Tensor:
+    """Stack Tensor[T, 3, H, W] uint8 clips into Tensor[B, T, 3, H, W] float in [0, 1].
+
+    In a worker process the output is allocated in shared memory, so handing the batch to the
+    main process does not copy it again (as torch's default collate does).
+    """
+    shape = (len(clips), *clips[0].shape)
+    if get_worker_info() is None:
+        out = torch.empty(shape, dtype=torch.float32)
+    else:
+        storage = torch.UntypedStorage._new_shared(int(np.prod(shape)) * 4)
+        out = torch.empty(0, dtype=torch.float32).set_(storage, 0, shape)
+    for b, clip in enumerate(clips):
+        out[b].copy_(clip)
+    return out.div_(255)
+
+
 def _to_sample(
     clip: Clip, video: str, indices: list[int], box: Letterbox, labelled: list[bool]
 ) -> ClipSample:
@@ -62,9 +91,8 @@ def _to_sample(
             [(b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2, b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]], 1
         )
         rows.append(np.concatenate([np.full((len(b), 1), t), c[:, None], cxcywh / size], axis=1))
-    frames = np.stack(clip.frames)[..., ::-1].transpose(0, 3, 1, 2)  # T,H,W,BGR -> T,RGB,H,W
     return ClipSample(
-        torch.from_numpy(np.ascontiguousarray(frames)),
+        _planar_rgb(clip.frames),
         torch.from_numpy(np.concatenate(rows).astype(np.float32)).reshape(-1, 6),
         video,
         torch.tensor(indices, dtype=torch.int64),
@@ -178,7 +206,7 @@ def collate_clips(samples: list[ClipSample | None]) -> dict[str, Any]:
         rows[:, 0] += b * t
         targets.append(rows)
     return {
-        "clips": torch.stack([s.clip for s in kept]).float().div_(255),
+        "clips": _float_batch([s.clip for s in kept]),
         "targets": torch.cat(targets),
         "videos": [s.video for s in kept],
         "frames": torch.stack([s.frames for s in kept]),

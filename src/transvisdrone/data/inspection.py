@@ -1,11 +1,15 @@
-"""What `transvisdrone data check` and `data show` report: split statistics and drawn frames."""
+"""What `transvisdrone data check|show|bench` report: split statistics, drawn frames, loader speed."""
 
 from __future__ import annotations
+
+import time
+from collections.abc import Iterable
 
 import cv2
 import numpy as np
 
 from .dataset import ClipSample
+from .readers import ImageSequenceReader
 from .video import Video
 
 #: Box-size bins by the longer box side in original-frame pixels.
@@ -51,6 +55,18 @@ def split_stats(videos: list[Video]) -> dict[str, object]:
     return stats
 
 
+def missing_frames(videos: list[Video]) -> list[str]:
+    """One message per image-sequence video with missing or empty frame files (video files are
+    checked whole when their frames are decoded)."""
+    problems = []
+    for video in videos:
+        missing = video.reader.missing() if isinstance(video.reader, ImageSequenceReader) else []
+        if missing:
+            shown = ", ".join(str(p) for p in missing[:3])
+            problems.append(f"{video.name}: {len(missing)} frame file(s) missing or empty: {shown}")
+    return problems
+
+
 def draw_boxes(
     image: np.ndarray, boxes_xyxy: np.ndarray, colour: tuple[int, int, int] = (0, 0, 255)
 ) -> np.ndarray:
@@ -80,3 +96,27 @@ def render_clip(sample: ClipSample) -> np.ndarray:
         )
         tiles.append(cv2.copyMakeBorder(tile, 0, 0, 0, 4, cv2.BORDER_CONSTANT, value=(255, 255, 255)))
     return np.concatenate(tiles, axis=1)
+
+
+def loader_throughput(loader: Iterable[dict], batches: int, warmup: int = 2) -> dict[str, float]:
+    """Clips per second a loader delivers, timed over `batches` batches after `warmup` (which
+    absorb worker start-up).
+
+    Returns:
+        `clips_per_s`, `clips`, `seconds`, `batches` (fewer if the loader ran out).
+    """
+    clips, timed, start = 0, 0, time.perf_counter()
+    for i, batch in enumerate(loader):
+        if i == warmup:
+            clips, start = 0, time.perf_counter()
+        clips += batch["clips"].shape[0]
+        timed = i - warmup + 1
+        if timed >= batches:
+            break
+    seconds = time.perf_counter() - start
+    return {
+        "clips_per_s": clips / seconds if timed > 0 else 0.0,
+        "clips": clips,
+        "seconds": seconds,
+        "batches": max(timed, 0),
+    }

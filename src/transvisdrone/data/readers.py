@@ -184,6 +184,10 @@ class ImageSequenceReader:
     def fps(self) -> float:
         return self._fps
 
+    def missing(self) -> list[Path]:
+        """Frame files that do not exist or are empty."""
+        return [p for p in self.paths if not p.is_file() or p.stat().st_size == 0]
+
     def frame(self, index: int) -> np.ndarray:
         """Frame `index` as Array[H, W, 3] uint8 BGR."""
         _check_index(self.name, index, len(self.paths))

@@ -148,7 +148,7 @@ def apply_frame_params(
     if params.blur_kernel:
         image = cv2.blur(image, (params.blur_kernel, params.blur_kernel))
     if params.flip:
-        image = np.ascontiguousarray(image[:, ::-1])
+        image = cv2.flip(image, 1)
         boxes = np.stack([size - boxes[:, 2], boxes[:, 1], size - boxes[:, 0], boxes[:, 3]], axis=1)
     if params.cutouts:
         image = image.copy()
