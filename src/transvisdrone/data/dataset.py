@@ -20,6 +20,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset, get_worker_info
 
 from ..errors import DataError
+from ..ops import xyxy_to_cxcywh
 from .clips import Clip, clip_indices, draw_train_frames, eval_frames, frame_pools, read_clip
 from .config import DataConfig
 from .dataset_yaml import load_dataset_spec
@@ -87,13 +88,13 @@ def _to_sample(
     size = clip.frames[0].shape[0]
     rows = []
     for t, (b, c) in enumerate(zip(clip.boxes, clip.classes, strict=True)):
-        cxcywh = np.stack(
-            [(b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2, b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]], 1
+        cxcywh = xyxy_to_cxcywh(torch.from_numpy(b).float().reshape(-1, 4)) / size
+        rows.append(
+            torch.cat([torch.full((len(b), 1), float(t)), torch.from_numpy(c).float()[:, None], cxcywh], 1)
         )
-        rows.append(np.concatenate([np.full((len(b), 1), t), c[:, None], cxcywh / size], axis=1))
     return ClipSample(
         _planar_rgb(clip.frames),
-        torch.from_numpy(np.concatenate(rows).astype(np.float32)).reshape(-1, 6),
+        torch.cat(rows),
         video,
         torch.tensor(indices, dtype=torch.int64),
         box,

@@ -8,6 +8,7 @@ from collections.abc import Iterable
 import cv2
 import numpy as np
 
+from ..ops import cxcywh_to_xyxy
 from .dataset import ClipSample
 from .readers import ImageSequenceReader
 from .video import Video
@@ -88,8 +89,7 @@ def render_clip(sample: ClipSample) -> np.ndarray:
     size = np.array(clip.shape[1:3][::-1] * 2, np.float32)  # w, h, w, h
     tiles = []
     for t, frame in enumerate(clip):
-        rows = sample.targets[sample.targets[:, 0] == t, 2:].numpy()
-        xyxy = np.concatenate([rows[:, :2] - rows[:, 2:] / 2, rows[:, :2] + rows[:, 2:] / 2], axis=1) * size
+        xyxy = cxcywh_to_xyxy(sample.targets[sample.targets[:, 0] == t, 2:]).numpy() * size
         tile = draw_boxes(np.ascontiguousarray(frame), xyxy, (0, 255, 0))
         cv2.putText(
             tile, f"{sample.frames[t].item()}", (4, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 255, 255), 1
