@@ -90,7 +90,7 @@ def _shift(dx: float) -> FrameParams:
 def test_degenerate_box_dropped_in_its_frame_only() -> None:
     clip = _square_clip([[50, 40, 70, 60], [2, 40, 12, 60]])
     kept = [
-        apply_frame_params(f, b, c, _shift(-11.5), SIZE, identity_warp=False)
+        apply_frame_params(f, b, c, _shift(-11.5), SIZE)
         for f, b, c in zip(clip.frames, clip.boxes, clip.classes, strict=True)
     ]
     assert kept[0][1].tolist() == [[38.5, 40, 58.5, 60]]
@@ -100,12 +100,10 @@ def test_degenerate_box_dropped_in_its_frame_only() -> None:
 def test_flip_blur_cutout_keep_boxes_in_step() -> None:
     clip = _square_clip([[10, 20, 30, 40]])
     flip = FrameParams(np.eye(3), (1.0, 1.0, 1.0), 3, True, ())
-    image, boxes, _ = apply_frame_params(clip.frames[0], clip.boxes[0], clip.classes[0], flip, SIZE, True)
+    image, boxes, _ = apply_frame_params(clip.frames[0], clip.boxes[0], clip.classes[0], flip, SIZE)
     assert boxes.tolist() == [[98, 20, 118, 40]] and image[30, 108, 0] == 255 and image[30, 20, 0] == 60
     covered = FrameParams(np.eye(3), (1.0, 1.0, 1.0), 0, False, ((5, 15, 35, 45, 100),))
-    image, boxes, classes = apply_frame_params(
-        clip.frames[0], clip.boxes[0], clip.classes[0], covered, SIZE, True
-    )
+    image, boxes, classes = apply_frame_params(clip.frames[0], clip.boxes[0], clip.classes[0], covered, SIZE)
     assert len(boxes) == 0 and len(classes) == 0 and image[30, 20, 0] == 100
 
 

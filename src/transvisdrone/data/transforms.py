@@ -132,10 +132,9 @@ def apply_frame_params(
     classes: np.ndarray,
     params: FrameParams,
     size: int,
-    identity_warp: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Augment one frame: Array[H, W, 3] uint8 canvas -> Array[size, size, 3] uint8, boxes in step."""
-    if identity_warp and image.shape[:2] == (size, size):
+    if image.shape[:2] == (size, size) and np.array_equal(params.warp, np.eye(3)):  # no geometry drawn
         kept_boxes, kept = boxes.astype(np.float32), np.ones(len(boxes), bool)
     else:
         if params.warp[2, 0] or params.warp[2, 1]:
@@ -181,10 +180,9 @@ def augment_clip(
         if cfg.consistent
         else [first] + [draw_frame_params(cfg, rng, canvas, size) for _ in clip.frames[1:]]
     )
-    identity = cfg.degrees == cfg.scale == cfg.shear == cfg.perspective == cfg.translate == 0
     out = Clip([], [], [])
     for frame, boxes, classes, p in zip(clip.frames, clip.boxes, clip.classes, params, strict=True):
-        image, b, c = apply_frame_params(frame, boxes, classes, p, size, identity)
+        image, b, c = apply_frame_params(frame, boxes, classes, p, size)
         out.frames.append(image)
         out.boxes.append(b)
         out.classes.append(c)
