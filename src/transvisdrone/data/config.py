@@ -73,6 +73,8 @@ class AugmentConfig:
                 raise ConfigError(f"augment.{name} must be >= 0, got {getattr(self, name)}")
         if self.scale >= 1:
             raise ConfigError(f"augment.scale must be < 1 (scale range is 1 +- scale), got {self.scale}")
+        if self.cutout_max_boxes < 1:
+            raise ConfigError(f"augment.cutout_max_boxes must be >= 1, got {self.cutout_max_boxes}")
         if self.blur_kernel < 3:
             raise ConfigError(f"augment.blur_kernel must be >= 3, got {self.blur_kernel}")
 
