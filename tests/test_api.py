@@ -5,8 +5,8 @@ import pytest
 import torch
 
 from transvisdrone.api import Detector, frame_to_tensor
-from transvisdrone.data.clips import clip_indices
 from transvisdrone.config import ModelConfig
+from transvisdrone.data.clips import clip_indices
 from transvisdrone.data.letterbox import letterbox_params
 from transvisdrone.postprocess import postprocess
 

@@ -47,8 +47,8 @@ def test_frames_without_targets_give_only_objectness_and_key_frame_weighting():
 
 def test_matches_yolov5_compute_loss_for_single_frames():
     yolo = pytest.importorskip("yolov5.models.yolo", reason="the test-only `yolov5` package is not installed")
-    from yolov5.utils.loss import ComputeLoss
     import yolov5
+    from yolov5.utils.loss import ComputeLoss
 
     torch.manual_seed(0)
     reference = yolo.Model(os.path.join(os.path.dirname(yolov5.__file__), "models", "yolov5n.yaml"), nc=3)

@@ -69,7 +69,7 @@ def _frame_sensitivity(cfg: ModelConfig, changed: int) -> list[bool]:
     other[:, changed] = torch.rand_like(other[:, changed])
     with torch.no_grad():
         a, b = model(clip), model(other)
-    return [any(not torch.equal(x[:, t], y[:, t]) for x, y in zip(a, b)) for t in range(cfg.num_frames)]
+    return [any(not torch.equal(x[:, t], y[:, t]) for x, y in zip(a, b, strict=True)) for t in range(cfg.num_frames)]
 
 
 def test_changing_one_frame_changes_other_frames_only_with_temporal_model():

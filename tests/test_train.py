@@ -18,7 +18,7 @@ TINY = {"model": {"scale": "n", "num_frames": 2, "width_multiple": 0.125}, "work
 CPU = DistInfo(0, 1, torch.device("cpu"))
 
 
-def train(synth_yaml, out, epochs, resume=False, stop_after=None, **extra):
+def train(synth_yaml, out, epochs=1, resume=False, stop_after=None, **extra):
     cfg = load_train_config(None, {**TINY, "epochs": epochs, **extra})
     return Trainer(cfg, synth_yaml, out, CPU, resume=resume).run(stop_after)
 
@@ -69,3 +69,31 @@ def test_config_and_data_errors_stop_before_the_first_step(synth_yaml, tmp_path,
     assert main(["train", "--resume", str(tmp_path / "nothing")]) == 2
     assert "last.ckpt: checkpoint not found" in capsys.readouterr().err
     assert not (tmp_path / "r" / "last.ckpt").exists()
+
+
+class _InterruptedTrainer(Trainer):
+    """Requests a stop, as the Ctrl-C handler does, after a number of optimizer steps."""
+
+    steps_before_interrupt = 0
+
+    def optimizer_step(self) -> None:
+        super().optimizer_step()
+        self.steps_before_interrupt -= 1
+        self.stop_requested = self.steps_before_interrupt == 0
+
+
+def test_ctrl_c_inside_an_epoch_saves_and_resume_continues_exactly(synth_yaml, tmp_path, capsys):
+    extra = {"nominal_batch": 4, "epochs": 2}  # one optimizer step per batch
+    train(synth_yaml, tmp_path / "straight", **extra)
+    cfg = load_train_config(None, {**TINY, **extra})
+    stopped = _InterruptedTrainer(cfg, synth_yaml, tmp_path / "split", CPU)
+    stopped.steps_before_interrupt = 17  # 12 steps per epoch: stops in the middle of epoch 2
+    with pytest.raises(KeyboardInterrupt):
+        stopped.run()
+    assert "interrupted: saved" in capsys.readouterr().out
+    assert load_checkpoint(tmp_path / "split" / "last.ckpt")["partial"]["batches"] == 5
+    train(synth_yaml, tmp_path / "split", resume=True, **extra)
+    a = load_checkpoint(tmp_path / "straight" / "last.ckpt")["model"]
+    b = load_checkpoint(tmp_path / "split" / "last.ckpt")["model"]
+    for key in a:
+        torch.testing.assert_close(a[key], b[key], rtol=1e-5, atol=1e-6, msg=key)

@@ -26,7 +26,7 @@ def test_round_trip_rebuilds_the_same_model_from_the_file_alone(tmp_path):
     assert det.cfg == model.cfg and det.cfg.names == ["drone", "bird"]
     clip = torch.rand(1, 3, 3, 64, 64)
     with torch.no_grad():
-        for a, b in zip(model(clip), det.model(clip)):
+        for a, b in zip(model(clip), det.model(clip), strict=True):
             torch.testing.assert_close(a, b, atol=0, rtol=0)
     assert not list(tmp_path.glob(".w.safetensors*"))  # the temporary file was renamed away
 

@@ -1,4 +1,6 @@
-"""The run folder's `results.csv` (one row per epoch) and its curves PNG."""
+"""The run folder's `results.csv` (one row per epoch) and its curves PNG.
+
+`data_wait` is the share of the epoch's wall time the loop spent waiting for the next batch."""
 
 from __future__ import annotations
 
@@ -6,7 +8,7 @@ import csv
 from pathlib import Path
 
 COLUMNS = ("epoch", "train/box", "train/obj", "train/cls", "lr", "val/ap50", "val/precision", "val/recall",
-           "val/f1", "skipped_steps", "seconds")
+           "val/f1", "skipped_steps", "seconds", "data_wait")
 
 
 def append_row(path: Path, row: dict[str, float | int | None]) -> None:

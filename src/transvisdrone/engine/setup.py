@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import warnings
 from pathlib import Path
 
@@ -57,9 +58,21 @@ def initial_state(path: str, num_frames: int) -> dict[str, torch.Tensor]:
     raise WeightsError(f"{path}: initial weights must be a .safetensors file or a YOLOv5 .pt checkpoint")
 
 
+class ResumableSampler(DistributedSampler):
+    """A DistributedSampler that can skip the first `skip_samples` of an epoch (resuming inside it)."""
+
+    skip_samples = 0
+
+    def __iter__(self):
+        return itertools.islice(super().__iter__(), self.skip_samples, None)
+
+    def __len__(self) -> int:
+        return super().__len__() - self.skip_samples
+
+
 def train_loader(dataset: ClipDataset, cfg: TrainConfig, rank: int, world: int) -> DataLoader:
     """Shuffled by a DistributedSampler (one shared seed; a single process is rank 0 of 1)."""
-    sampler = DistributedSampler(dataset, num_replicas=world, rank=rank, shuffle=True, seed=cfg.seed,
+    sampler = ResumableSampler(dataset, num_replicas=world, rank=rank, shuffle=True, seed=cfg.seed,
                                  drop_last=True)
     if len(dataset) < cfg.batch * world:
         raise ConfigError(f"the train split has {len(dataset)} clips, fewer than one batch of "

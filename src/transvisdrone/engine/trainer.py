@@ -8,6 +8,8 @@ from `last.ckpt` with model, EMA, optimizer, scaler, epoch and RNG states.
 from __future__ import annotations
 
 import math
+import signal
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -66,7 +68,10 @@ class Trainer:
         self.loss = YoloLoss(self.model.head.anchors, mcfg.strides, mcfg.num_classes, mcfg.num_frames,
                              cfg.data.img_size, cfg.loss, mean_over_processes if self.world > 1 else None)
         self.loss.to(self.device)
-        self.start_epoch, self.best_ap = 0, -1.0
+        self.start_epoch, self.first_batch, self.best_ap = 0, 0, -1.0
+        self.resume_point: dict | None = None
+        self.stop_requested = False
+        self.pending_rng: dict | None = None
         if state is not None:
             self._restore(state)
         self.net = self.model
@@ -77,7 +82,8 @@ class Trainer:
                                                is not None else None)
         self.loader = train_loader(self.train_set, cfg, dist.rank, self.world)
         self.val_loader = eval_loader(self.val_set, cfg) if self.val_set is not None and self.log else None
-        self.warmup = max(round(cfg.warmup_epochs * len(self.loader)), cfg.warmup_min_iters)
+        self.steps_per_epoch = len(self.loader)
+        self.warmup = max(round(cfg.warmup_epochs * self.steps_per_epoch), cfg.warmup_min_iters)
 
     def _restore(self, state: dict) -> None:
         self.model.load_state_dict(state["model"])
@@ -87,6 +93,10 @@ class Trainer:
             self.ema.load_state_dict(state["ema"])
         self.start_epoch, self.best_ap = state["epoch"] + 1, state["best_ap"]
         set_rng_state(state["rng"])
+        partial = state.get("partial")
+        if partial:  # stopped inside an epoch: continue after its last optimizer step
+            self.start_epoch, self.first_batch = partial["epoch"], partial["batches"]
+            self.pending_rng = partial["rng"]  # applied once the epoch's batch iterator exists
         run_log.truncate_after(self.out / "results.csv", self.start_epoch)
 
     def run(self, stop_after: int | None = None) -> Path:
@@ -96,19 +106,49 @@ class Trainer:
             self.out.mkdir(parents=True, exist_ok=True)
             self.cfg.save(self.out / "config.yaml")
         writer = self._tensorboard()
+        previous_handler = self._catch_ctrl_c()
         try:
             for epoch in range(self.start_epoch, min(self.cfg.epochs, stop_after or self.cfg.epochs)):
-                row = self.train_epoch(epoch)
+                row = self.train_epoch(epoch, self.first_batch)
+                self.first_batch = 0
                 if self.log:
                     self.end_epoch(epoch, row, writer)
         except KeyboardInterrupt:
-            if self.log:
-                print(f"\ninterrupted: {self.out / 'last.ckpt'} holds the last finished epoch; "
-                      f"continue with --resume {self.out}")
+            if self.log and self.resume_point is not None:
+                point = self.resume_point
+                save_checkpoint(self.out / "last.ckpt", {**self.state(point["epoch"] - 1), "partial": point})
+                print(f"\ninterrupted: saved {self.out / 'last.ckpt'} at epoch {point['epoch'] + 1}, batch "
+                      f"{point['batches']}; continue with: transvisdrone train --resume {self.out}")
             raise
+        finally:
+            if previous_handler is not None:
+                signal.signal(signal.SIGINT, previous_handler)
         if self.log and (stop_after is None or stop_after >= self.cfg.epochs):
             run_log.plot_results(self.out / "results.csv", self.out / "results.png")
         return self.out / "best.safetensors"
+
+    def _catch_ctrl_c(self):
+        """First Ctrl-C: stop after the current batch, keeping the state of the last optimizer step;
+        a second one quits at once. Returns the previous handler (None off the main thread)."""
+        if threading.current_thread() is not threading.main_thread():
+            return None
+
+        def request_stop(signum: int, frame: object) -> None:
+            if self.stop_requested:
+                raise KeyboardInterrupt
+            self.stop_requested = True
+            if self.log:
+                print("\nstopping after this batch (Ctrl-C again to quit at once)", flush=True)
+
+        return signal.signal(signal.SIGINT, request_stop)
+
+    def _should_stop(self) -> bool:
+        """Whether any process was asked to stop (all processes stop at the same batch)."""
+        if self.world == 1:
+            return self.stop_requested
+        flag = torch.tensor([float(self.stop_requested)], device=self.device)
+        torch.distributed.all_reduce(flag, op=torch.distributed.ReduceOp.MAX)
+        return bool(flag.item())
 
     def _tensorboard(self):
         if not (self.cfg.tensorboard and self.log):
@@ -117,44 +157,63 @@ class Trainer:
 
         return SummaryWriter(str(self.out / "tensorboard"))
 
-    def train_epoch(self, epoch: int) -> dict:
-        """One pass over the train loader; returns the epoch's mean losses, lr and skipped steps."""
+    def train_epoch(self, epoch: int, first_batch: int = 0) -> dict:
+        """One pass over the train loader (from batch `first_batch` when resuming inside the epoch);
+        returns the epoch's mean losses, lr, skipped steps, time and time spent waiting for data."""
         self.net.train()
         if self.cfg.freeze_norm:
             freeze_norm_layers(self.model)
         self.loader.sampler.set_epoch(epoch)
+        self.loader.sampler.skip_samples = first_batch * self.cfg.batch
         self.train_set.set_epoch(epoch)
-        steps, start = len(self.loader), time.time()
-        sums, bad, skipped = torch.zeros(3), 0, 0
-        bar = tqdm(self.loader, total=steps, desc=f"epoch {epoch + 1}/{self.cfg.epochs}", disable=not self.log,
-                   dynamic_ncols=True)
+        batches = iter(self.loader)  # draws the loader's base seed from the global RNG
+        if self.pending_rng is not None:
+            set_rng_state(self.pending_rng)
+            self.pending_rng = None
+        self.resume_point = {"epoch": epoch, "batches": first_batch, "rng": rng_state()}
+        steps, start, wait = self.steps_per_epoch, time.time(), 0.0
+        sums, bad, skipped, done = torch.zeros(3), 0, 0, 0
+        bar = tqdm(batches, total=steps, initial=first_batch, desc=f"epoch {epoch + 1}/{self.cfg.epochs}",
+                   disable=not self.log, dynamic_ncols=True)
         self.optimizer.zero_grad(set_to_none=True)
-        for i, batch in enumerate(bar):
-            it = epoch * steps + i
-            lr = learning_rate(it, steps, self.cfg.epochs, self.cfg.lr0, self.cfg.lrf, self.warmup)
+        lr = learning_rate(epoch * steps + first_batch, steps, self.cfg.epochs, self.cfg.lr0, self.cfg.lrf, self.warmup)
+        ready = time.time()
+        for i, batch in enumerate(bar, start=first_batch):
+            wait += time.time() - ready
+            lr = learning_rate(epoch * steps + i, steps, self.cfg.epochs, self.cfg.lr0, self.cfg.lrf, self.warmup)
             for group in self.optimizer.param_groups:
                 group["lr"] = lr
             loss, parts = self.step_loss(batch)
             if not torch.isfinite(loss):
-                bad, skipped = bad + 1, skipped + 1
-                self.optimizer.zero_grad(set_to_none=True)
-                warnings.warn(f"epoch {epoch + 1} step {i + 1}: non-finite loss, step skipped", stacklevel=2)
-                if bad >= self.cfg.max_bad_steps:
-                    raise TrainingError(f"{bad} non-finite losses in a row at epoch {epoch + 1}; stopped. "
-                                        f"{self.out / 'last.ckpt'} holds the last good epoch (try a lower lr0)")
+                bad, skipped = self._skip_step(epoch, i, bad), skipped + 1
+                ready = time.time()
                 continue
-            bad = 0
+            bad, done = 0, done + 1
             self.scaler.scale(loss * self.world).backward()  # DDP averages gradients over ranks
             if (i + 1) % self.accumulate == 0 or i + 1 == steps:
                 self.optimizer_step()
+                self.resume_point = {"epoch": epoch, "batches": i + 1, "rng": rng_state()}
             sums += parts.cpu()
-            done = i + 1 - skipped
-            rate = (i + 1) * self.cfg.batch * self.model.num_frames / max(time.time() - start, 1e-9)
-            bar.set_postfix_str(f"box {sums[0] / max(done, 1):.4f} obj {sums[1] / max(done, 1):.4f} "
-                                f"cls {sums[2] / max(done, 1):.4f} lr {lr:.2e} {rate:.1f} img/s")
-        means = (sums / max(steps - skipped, 1)).tolist()
+            rate = (i + 1 - first_batch) * self.cfg.batch * self.model.num_frames / max(time.time() - start, 1e-9)
+            bar.set_postfix_str(f"box {sums[0] / done:.4f} obj {sums[1] / done:.4f} cls {sums[2] / done:.4f} "
+                                f"lr {lr:.2e} {rate:.1f} img/s")
+            if self._should_stop():  # the model holds the state of `resume_point`: safe to save
+                raise KeyboardInterrupt
+            ready = time.time()
+        means = (sums / done).tolist() if done else [None] * 3
+        seconds = time.time() - start
         return {"epoch": epoch, "train/box": means[0], "train/obj": means[1], "train/cls": means[2], "lr": lr,
-                "skipped_steps": skipped, "seconds": round(time.time() - start, 2)}
+                "skipped_steps": skipped, "seconds": round(seconds, 2),
+                "data_wait": round(wait / max(seconds, 1e-9), 3)}
+
+    def _skip_step(self, epoch: int, batch: int, bad: int) -> int:
+        """Drop a non-finite step's gradients; stop after `max_bad_steps` in a row. Returns the new count."""
+        self.optimizer.zero_grad(set_to_none=True)
+        warnings.warn(f"epoch {epoch + 1} step {batch + 1}: non-finite loss, step skipped", stacklevel=3)
+        if bad + 1 >= self.cfg.max_bad_steps:
+            raise TrainingError(f"{bad + 1} non-finite losses in a row at epoch {epoch + 1}; stopped. "
+                                f"{self.out / 'last.ckpt'} holds the last good epoch (try a lower lr0)")
+        return bad + 1
 
     def step_loss(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
         clips = batch["clips"].to(self.device, non_blocking=True)
