@@ -19,6 +19,9 @@ COMMANDS: dict[str, str] = {
     "synth": "synth",
     "data": "data",
     "val": "val",
+    "detect": "detect",
+    "export": "export",
+    "benchmark": "benchmark",
 }
 
 

@@ -17,8 +17,16 @@ import torch
 
 from .errors import ConfigError
 from .models.temporal import TemporalBlock
-from .stream_temporal import (attend, finish_layer, layer_all_frames, layer_newest_frame, normed, plan_block,
-                              query_bias, relayout)
+from .stream_temporal import (
+    attend,
+    finish_layer,
+    layer_all_frames,
+    layer_newest_frame,
+    normed,
+    plan_block,
+    query_bias,
+    relayout,
+)
 
 
 class Ring:

@@ -1,0 +1,64 @@
+"""`transvisdrone benchmark`: throughput and latency of every way to run the detector, in one run."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ..bench import MODES
+
+
+def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
+    p = subparsers.add_parser(name, help="frames per second and latency: YOLOv5 baseline, sliding clips, streaming, "
+                                         "causal streaming, non-overlapping clips, onnxruntime")
+    p.add_argument("--model", default="s", help="scale n, s, m, l or x (default s)")
+    p.add_argument("--frames", type=int, default=5, help="clip length T (default 5)")
+    p.add_argument("--img", type=int, default=640, help="square input size (default 640)")
+    p.add_argument("--batch", type=int, default=1, help="streams batched per forward (default 1)")
+    p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default cpu)")
+    p.add_argument("--half", action="store_true", help="fp16 model (GPU)")
+    p.add_argument("--temporal-dim", type=int, default=None, help="also time streaming with temporal blocks at this "
+                                                                  "width")
+    p.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES), help="modes to time (default all)")
+    p.add_argument("--repeats", type=int, default=5, help="timed repeats per mode; the median is reported (default 5)")
+    p.add_argument("--repeat-frames", type=int, default=10, help="frames per repeat, rounded up to a multiple of T")
+    p.add_argument("--warmup", type=int, default=5, help="untimed frames per mode first (default 5)")
+    p.add_argument("--rss-frames", type=int, default=0,
+                   help="then stream this many synthetic frames (with tracking and a jsonl writer) and record RSS")
+    p.add_argument("--json-out", default=None, help="write the report as JSON here")
+    p.set_defaults(func=run)
+
+
+def _command(args: argparse.Namespace) -> str:
+    """The command line that reproduces this run."""
+    parts = [f"transvisdrone benchmark --model {args.model} --frames {args.frames} --img {args.img} --batch "
+             f"{args.batch} --device {args.device} --repeats {args.repeats} --repeat-frames {args.repeat_frames} "
+             f"--warmup {args.warmup}"]
+    parts += ["--half"] if args.half else []
+    parts += [f"--temporal-dim {args.temporal_dim}"] if args.temporal_dim else []
+    parts += ["--modes " + " ".join(args.modes)] if list(args.modes) != list(MODES) else []
+    parts += [f"--rss-frames {args.rss_frames}"] if args.rss_frames else []
+    parts += [f"--json-out {args.json_out}"] if args.json_out else []
+    return " ".join(parts)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..bench import BenchConfig, format_table, rss_profile, run_benchmark
+
+    cfg = BenchConfig(scale=args.model, num_frames=args.frames, img_size=args.img, batch=args.batch,
+                      device=args.device, half=args.half, repeats=args.repeats, frames=args.repeat_frames,
+                      warmup=args.warmup, temporal_dim=args.temporal_dim, modes=tuple(args.modes))
+    report = run_benchmark(cfg, log=lambda line: print(line, file=sys.stderr))
+    report["command"] = _command(args)
+    print(format_table(report))
+    if args.rss_frames:
+        report["rss"] = rss_profile(cfg, args.rss_frames)
+        rss = report["rss"]["rss_mb"]
+        print(f"RSS over {args.rss_frames} streamed frames: {rss[0]:.1f} MB -> {rss[-1]:.1f} MB "
+              f"(max {max(rss):.1f} MB)")
+    if args.json_out:
+        Path(args.json_out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json_out).write_text(json.dumps(report, indent=2) + "\n")
+    return 0

@@ -1,0 +1,99 @@
+"""`transvisdrone detect`: stream a video, frame folder, camera or URL through the detector."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from ..outputs import FORMATS
+
+if TYPE_CHECKING:
+    from ..stream import StreamingDetector
+
+
+def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
+    p = subparsers.add_parser(name, help="detect (and track) drones in a video, frames, camera or stream",
+                              description="Each frame is scored on its causal clip as it arrives (one backbone pass "
+                                          "per frame); writes per-frame detections and optionally an annotated mp4.")
+    p.add_argument("source", help="video file, frame folder, glob of frames ('clip/*.png'), camera index or URL")
+    p.add_argument("--weights", required=True,
+                   help="weights (.safetensors); with --backend onnxruntime, an export's .onnx.json or its folder")
+    p.add_argument("--img", type=int, default=640, help="network input size, longer side (default 640)")
+    p.add_argument("--conf", type=float, default=0.25, help="score threshold (default 0.25)")
+    p.add_argument("--iou", type=float, default=0.45, help="NMS IoU threshold (default 0.45)")
+    p.add_argument("--out", default="runs/detect", help="output folder (default runs/detect)")
+    p.add_argument("--format", choices=FORMATS, default="jsonl", help="detections file format (default jsonl)")
+    p.add_argument("--save-video", action="store_true", help="also write <out>/<source>.mp4 with boxes drawn")
+    p.add_argument("--track", action="store_true", help="link detections into tracks (ByteTrack-style)")
+    p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default cpu)")
+    p.add_argument("--backend", choices=("torch", "onnxruntime"), default="torch",
+                   help="run the PyTorch weights or an ONNX export (default torch)")
+    p.add_argument("--cache-layers", action="store_true",
+                   help="causal models: cache every temporal layer (faster; not identical to the clip model)")
+    p.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _engine(args: argparse.Namespace, conf: float) -> tuple[StreamingDetector, list[str]]:
+    from ..stream import StreamingDetector, TorchStreamBackend
+
+    if args.backend == "onnxruntime":
+        from ..stream_onnx import OnnxStreamBackend
+
+        backend = OnnxStreamBackend(args.weights, args.device)
+        names = backend.cfg.names
+    else:
+        from ..api import Detector
+
+        detector = Detector.from_weights(args.weights, args.device)
+        backend, names = TorchStreamBackend(detector.model, cache_layers=args.cache_layers), detector.cfg.names
+    return StreamingDetector(backend, img_size=args.img, conf=conf, iou=args.iou), names
+
+
+def run(args: argparse.Namespace) -> int:
+    from itertools import islice
+
+    from tqdm import tqdm
+
+    from ..outputs import AnnotatedVideo, open_writer
+    from ..sources import open_source
+    from ..stream import stream_frames
+    from ..track import ByteTracker
+
+    tracker = ByteTracker(high_threshold=args.conf, low_threshold=min(0.1, args.conf),
+                          new_track_threshold=args.conf + 0.1) if args.track else None
+    engine, names = _engine(args, tracker.low if tracker else args.conf)
+    source = open_source(args.source)
+    out = Path(args.out)
+    writer = open_writer(args.format, out, source.name, names)
+    video = AnnotatedVideo(out / f"{source.name}.mp4", source.fps, names) if args.save_video else None
+    total = source.num_frames if args.max_frames is None else min(args.max_frames, source.num_frames or args.max_frames)
+    bar = tqdm(total=total, unit="frame", desc=source.name, disable=args.no_progress, file=sys.stderr)
+    count, start, interrupted = 0, time.perf_counter(), False
+    try:
+        for result in islice(stream_frames(engine, source, tracker), args.max_frames):
+            writer.write(result)
+            if video is not None:
+                video.write(result)
+            count += 1
+            bar.update(1)
+            if source.live:
+                bar.set_postfix(dropped=source.dropped)
+    except KeyboardInterrupt:
+        interrupted = True  # Ctrl-C is how a live stream is stopped: finish the files
+    finally:
+        bar.close()
+        source.close()
+        writer.close()
+        if video is not None:
+            video.close()
+    elapsed = time.perf_counter() - start
+    dropped = f", {source.dropped} dropped" if source.live else ""
+    print(f"{source.name}: {count} frames in {elapsed:.1f} s ({count / max(elapsed, 1e-9):.1f} FPS{dropped})"
+          f"{' (interrupted)' if interrupted else ''}; detections: {writer.path}"
+          + (f"; video: {video.path}" if video is not None else ""))
+    return 130 if interrupted and not source.live else 0
