@@ -119,3 +119,14 @@ def test_negative_share_samples_negative_videos(synth_yaml: Path, tmp_path: Path
     assert len(ds) == 30 and (ds.items[:, 0] == 0).sum() == 6
     negative = ds[int(np.flatnonzero(ds.items[:, 0] == 0)[0])]
     assert negative.video == "neg" and negative.labelled.all()
+
+
+def test_epoch_size_draws_a_fresh_subset_each_epoch(synth_yaml: Path, cache_dir: str) -> None:
+    full = build_dataset(synth_yaml, "train", DataConfig(img_size=64, num_frames=2, cache_dir=cache_dir), True)
+    cfg = DataConfig(img_size=64, num_frames=2, cache_dir=cache_dir, epoch_size=10)
+    small = build_dataset(synth_yaml, "train", cfg, True)
+    assert len(full) > 10 and len(small) == 10
+    first = {tuple(r) for r in small.items.tolist()}
+    small.set_epoch(1)
+    assert len(small) == 10 and {tuple(r) for r in small.items.tolist()} != first
+    assert first <= {tuple(r) for r in full.items.tolist()}

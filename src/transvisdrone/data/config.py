@@ -107,6 +107,9 @@ class DataConfig:
             hold no target (negative videos, empty label entries); 0 uses none.
         unlabelled_fraction: Share of training samples whose frame of interest has no annotation
             at all (e.g. frames left out of a Dogfight file); their boxes are taken as empty.
+        epoch_size: Frames of interest per training epoch, drawn anew each epoch from the
+            positive and background frames (without replacement); None uses them all. Keeps
+            epochs short on long videos, where neighbouring frames are near duplicates.
         cache_dir: Folder for decoded-frame caches of video files; None decodes on the fly.
         on_error: "raise" stops at the first bad video or box; "skip" drops it with a warning count.
         seed: Base seed of all sampling and augmentation draws.
@@ -119,6 +122,7 @@ class DataConfig:
     eval_every: int = 1
     negative_fraction: float = 0.0
     unlabelled_fraction: float = 0.0
+    epoch_size: int | None = None
     cache_dir: str | None = field(default_factory=default_cache_dir)
     on_error: str = "raise"
     seed: int = 0
@@ -135,6 +139,8 @@ class DataConfig:
             raise ConfigError(
                 f"need max_skip >= 0 and eval_every >= 1, got {self.max_skip}, {self.eval_every}"
             )
+        if self.epoch_size is not None and self.epoch_size < 1:
+            raise ConfigError(f"epoch_size must be >= 1 or null, got {self.epoch_size}")
         shares = (self.negative_fraction, self.unlabelled_fraction)
         if min(shares) < 0 or sum(shares) >= 1:
             raise ConfigError(

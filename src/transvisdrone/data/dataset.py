@@ -135,6 +135,8 @@ class ClipDataset(Dataset):
             self.items = draw_train_frames(
                 self.pools, self.cfg.negative_fraction, self.cfg.unlabelled_fraction, rng
             )
+            if self.cfg.epoch_size is not None and len(self.items) > self.cfg.epoch_size:
+                self.items = self.items[np.sort(rng.choice(len(self.items), self.cfg.epoch_size, replace=False))]
             if not len(self.items):
                 raise DataError(
                     "no training frames: the split has no frame with a box (and negative_fraction / "
