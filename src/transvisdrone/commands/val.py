@@ -126,6 +126,23 @@ def _evaluate(args: argparse.Namespace
     return result.truths, result.predictions, result.fps, timing
 
 
+def _airborne(args: argparse.Namespace, predictions: list[FramePredictions], conf: float | None
+              ) -> dict[str, object] | None:
+    """AOT results file and challenge metrics when the data YAML is of format aot, else None."""
+    from ..data.dataset_yaml import load_dataset_spec
+    from ..evaluation_aot import evaluate_aot
+
+    if args.data is None:
+        return None
+    spec = load_dataset_spec(args.data)
+    if spec.format != "aot":
+        return None
+    report = evaluate_aot(spec, predictions, args.out, conf, args.every if args.predictions is None else None)
+    print(f"AOT at min score {report['min_score']:g}: FPPI {_fmt(report['fppi'])}, HFAR {_fmt(report['hfar'], 2)},"
+          f" AFDR {_fmt(report['afdr'])}, EDR {_fmt(report['edr'])}; track ids: {report['track_ids']}")
+    return report
+
+
 def run(args: argparse.Namespace) -> int:
     from ..metrics_curves import save_curves
     from ..predictions_file import read_predictions_file
@@ -139,6 +156,9 @@ def run(args: argparse.Namespace) -> int:
     metrics, report = build_report(truths, predictions, fps)
     report.update(timing)
     print(format_table(report))
+    airborne = _airborne(args, predictions, metrics.conf_best_f1)
+    if airborne is not None:
+        report["airborne"] = airborne
     args.out.mkdir(parents=True, exist_ok=True)
     text = json.dumps(report, indent=1) + "\n"
     (args.out / "metrics.json").write_text(text, encoding="utf-8")
