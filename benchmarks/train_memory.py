@@ -47,7 +47,8 @@ def one_step(scale: str, size: int, batch: int) -> float:
 
 
 def measure(scale: str, size: int, batch: int) -> float:
-    code = f"import sys; sys.path.insert(0, 'benchmarks'); import train_memory as m; print(m.one_step('{scale}', {size}, {batch}))"
+    code = (f"import sys; sys.path.insert(0, 'benchmarks'); import train_memory as m; "
+            f"print(m.one_step('{scale}', {size}, {batch}))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return float(out.stdout.strip().splitlines()[-1])
 

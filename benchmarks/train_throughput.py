@@ -55,7 +55,8 @@ def main() -> None:
         print(rows[-1], flush=True)
     lines = ["# Training throughput on the CPU (2 cores)", "",
              "Command: `python benchmarks/train_throughput.py`; synthetic 640x512 video, 2 loader workers, fp32.", "",
-             "| scale | img | T | batch | clips | clips/s | data wait share | peak RSS GiB |", "|---|---|---|---|---|---|---|---|"]
+             "| scale | img | T | batch | clips | clips/s | data wait share | peak RSS GiB |",
+             "|---|---|---|---|---|---|---|---|"]
     lines += [f"| {r['scale']} | {r['img']} | {r['T']} | {r['batch']} | {r['clips']} | {r['clips_per_s']:.3f} | "
               f"{r['data_wait']:.3f} | {r['peak_rss_gib']:.2f} |" for r in rows]
     Path(args.out).write_text("\n".join(lines) + "\n")
