@@ -17,3 +17,4 @@ data:
   epoch_size: 1000
   negative_fraction: 0.25
   eval_every: 30
+  cache_dir: null  # decode on the fly: a full-resolution cache of these videos needs ~64 GB
