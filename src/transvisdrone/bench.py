@@ -9,12 +9,17 @@ Modes, all on the same synthetic frames at `img_size` x `img_size`, one result p
 - `streaming_causal_cached`: the engine on a causal model with every temporal layer cached.
 - `non_overlapping`: the clip model on T new frames at once (the authors' real-time mode): a
   frame's result waits for the rest of its clip.
+- `naive_sliding_kernels`, `non_overlapping_kernels`: the same two with the engine's window
+  attention (`stream_temporal.all_frames_block`) in place of the model's, so that the ratios to
+  streaming show what caching saves apart from the faster kernels.
 - `onnxruntime`: the engine on the exported frame and temporal parts.
 - `streaming_tdim<D>`: the engine on a model whose temporal blocks run at width D.
 
 Modes run round-robin, one repeat of each in turn, so load changes on a shared machine hit all
 alike; each figure is the median over repeats, after warm-up. Latency is the mean time from a
-frame's arrival to its detections when frames arrive as fast as the mode processes them.
+frame's arrival to its detections when frames arrive as fast as the mode processes them. The
+process CPU time per frame (all threads) is reported too: on a machine shared with other work it
+varies less than wall time.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.flop_counter import FlopCounterMode
+from torch.utils.flop_counter import FlopCounterMode, sdpa_flop_count
 
 from .api import frame_to_tensor
 from .config import ModelConfig, TemporalConfig
@@ -37,9 +42,10 @@ from .data.letterbox import letterbox_params
 from .models import TransVisDrone, build_model
 from .postprocess import postprocess
 from .stream import STAGES, StreamingDetector
+from .stream_temporal import all_frames_block
 
-MODES = ("yolov5", "naive_sliding", "streaming", "streaming_causal", "streaming_causal_cached", "non_overlapping",
-         "onnxruntime")
+MODES = ("yolov5", "naive_sliding", "naive_sliding_kernels", "streaming", "streaming_causal", "streaming_causal_cached",
+         "non_overlapping", "non_overlapping_kernels", "onnxruntime")
 
 
 @dataclass
@@ -58,6 +64,8 @@ class BenchConfig:
     temporal_dim: int | None = None
     modes: tuple[str, ...] = MODES
     seed: int = 0
+    width_multiple: float | None = None  # overrides the scale's width (small test models)
+    threads: int | None = None  # CPU threads for PyTorch and onnxruntime; None keeps PyTorch's default
 
 
 def synthetic_frames(count: int, size: int, seed: int = 0) -> list[np.ndarray]:
@@ -83,6 +91,7 @@ class _Mode:
     timings: dict[str, float]
     frames_per_result: int = 1
     times: list[float] = field(default_factory=list)
+    cpu_times: list[float] = field(default_factory=list)
 
 
 class _Stages:
@@ -103,7 +112,7 @@ class _Stages:
 
 def _build(cfg: BenchConfig, num_frames: int, causal: bool = False, temporal_dim: int | None = None) -> TransVisDrone:
     torch.manual_seed(cfg.seed)
-    model = build_model(ModelConfig.preset(cfg.scale, num_frames=num_frames,
+    model = build_model(ModelConfig.preset(cfg.scale, num_frames=num_frames, width_multiple=cfg.width_multiple,
                                            temporal=TemporalConfig(causal=causal, temporal_dim=temporal_dim)))
     model = model.to(cfg.device).eval()
     return model.half() if cfg.half else model
@@ -114,7 +123,13 @@ def _engine_mode(name: str, engine: StreamingDetector, batch: int) -> _Mode:
 
 
 def _clip_mode(name: str, model: TransVisDrone, cfg: BenchConfig, sliding: bool) -> _Mode:
-    """The clip model: per frame on its sliding clip, or per T frames on the T new ones."""
+    """The clip model: per frame on its sliding clip, or per T frames on the T new ones; names ending in
+    `_kernels` run the temporal blocks with the engine's window attention."""
+    if name.endswith("_kernels"):
+        def mix(feats: list[torch.Tensor]) -> list[torch.Tensor]:
+            return [all_frames_block(block, x) for block, x in zip(model.temporal, feats, strict=True)]
+    else:
+        mix = model.mix
     t, device = model.num_frames, torch.device(cfg.device)
     dtype = torch.float16 if cfg.half else torch.float32
     box = letterbox_params((cfg.img_size, cfg.img_size), cfg.img_size, max(model.strides))
@@ -133,7 +148,7 @@ def _clip_mode(name: str, model: TransVisDrone, cfg: BenchConfig, sliding: bool)
             return
         clip = torch.stack(recent, dim=1).flatten(0, 1)  # B*T,3,H,W
         feats = stages.run("backbone_neck", lambda: model.extract(clip))
-        mixed = stages.run("temporal", lambda: model.mix(feats))
+        mixed = stages.run("temporal", lambda: mix(feats))
         raw = stages.run("head", lambda: model.head(mixed))
         keep = [r.view(cfg.batch, t, *r.shape[1:])[:, -1] if sliding else r for r in raw]
         count = cfg.batch if sliding else cfg.batch * t
@@ -147,17 +162,18 @@ def _clip_mode(name: str, model: TransVisDrone, cfg: BenchConfig, sliding: bool)
 def _modes(cfg: BenchConfig, workdir: str) -> list[_Mode]:
     t, b = cfg.num_frames, cfg.batch
     kw = {"num_streams": b, "img_size": cfg.img_size, "square": True, "profile": True}
-    model = _build(cfg, t) if set(cfg.modes) & {"naive_sliding", "streaming", "non_overlapping", "onnxruntime"} \
-        else None
+    model = _build(cfg, t)
     causal = _build(cfg, t, causal=True) if {"streaming_causal", "streaming_causal_cached"} & set(cfg.modes) else None
     makers: dict[str, Callable[[], _Mode]] = {
         "yolov5": lambda: _engine_mode("yolov5", StreamingDetector.from_model(_build(cfg, 1), **kw), b),
         "naive_sliding": lambda: _clip_mode("naive_sliding", model, cfg, sliding=True),
+        "naive_sliding_kernels": lambda: _clip_mode("naive_sliding_kernels", model, cfg, sliding=True),
         "streaming": lambda: _engine_mode("streaming", StreamingDetector.from_model(model, **kw), b),
         "streaming_causal": lambda: _engine_mode("streaming_causal", StreamingDetector.from_model(causal, **kw), b),
         "streaming_causal_cached": lambda: _engine_mode(
             "streaming_causal_cached", StreamingDetector.from_model(causal, cache_layers=True, **kw), b),
         "non_overlapping": lambda: _clip_mode("non_overlapping", model, cfg, sliding=False),
+        "non_overlapping_kernels": lambda: _clip_mode("non_overlapping_kernels", model, cfg, sliding=False),
         "onnxruntime": lambda: _onnx_mode(model, cfg, workdir, kw),
     }
     modes = [makers[name]() for name in cfg.modes]
@@ -172,13 +188,20 @@ def _onnx_mode(model: TransVisDrone, cfg: BenchConfig, workdir: str, kw: dict) -
     from .stream_onnx import OnnxStreamBackend
 
     manifest = export_onnx(model, workdir, img_size=cfg.img_size, half=cfg.half, dynamic_batch=cfg.batch > 1)
-    engine = StreamingDetector(OnnxStreamBackend(manifest, cfg.device), **kw)
+    engine = StreamingDetector(OnnxStreamBackend(manifest, cfg.device, threads=torch.get_num_threads()), **kw)
     return _engine_mode("onnxruntime", engine, cfg.batch)
+
+
+def _attention_flops(query_shape: torch.Size, key_shape: torch.Size, value_shape: torch.Size, *args: object,
+                     **kwargs: object) -> int:
+    return sdpa_flop_count(query_shape, key_shape, value_shape)
 
 
 def _gflops(mode: _Mode, frame: np.ndarray, batch: int) -> float | None:
     """GFLOPs per stream-frame of `mode`, counted over one result's worth of steps (None outside PyTorch)."""
-    with FlopCounterMode(display=False) as counter:
+    # the counter has no formula for the CPU flash-attention kernel the engine's 4-D SDPA calls take
+    cpu_flash = {torch.ops.aten._scaled_dot_product_flash_attention_for_cpu: _attention_flops}
+    with FlopCounterMode(display=False, custom_mapping=cpu_flash) as counter:
         for _ in range(mode.frames_per_result):
             mode.step(frame)
     flops = counter.get_total_flops()
@@ -191,12 +214,24 @@ def _summary(mode: _Mode, cfg: BenchConfig, frames_timed: int) -> dict[str, obje
     result_s = mode.frames_per_result * cfg.batch / fps  # compute time of one step that yields results
     wait = (mode.frames_per_result - 1) / 2 * result_s / mode.frames_per_result  # mean wait for the clip to fill
     split = {k: round(1e3 * v / (frames_timed * cfg.batch), 3) for k, v in mode.timings.items()}
+    cpu_ms = 1e3 * statistics.median(mode.cpu_times) / (cfg.batch * cfg.frames)
     return {"fps": round(fps, 3), "latency_ms": round(1e3 * (result_s + wait), 2),
-            "split_ms_per_frame": split, "fps_per_repeat": [round(v, 3) for v in per_repeat]}
+            "split_ms_per_frame": split, "fps_per_repeat": [round(v, 3) for v in per_repeat],
+            "cpu_ms_per_frame": round(cpu_ms, 2)}
 
 
 def run_benchmark(cfg: BenchConfig, log: Callable[[str], None] = print) -> dict[str, object]:
     """Measure every mode of `cfg`; returns the JSON-ready report (`modes`, `ratios`, `config`)."""
+    threads = torch.get_num_threads()
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    try:
+        return _run(cfg, log)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _run(cfg: BenchConfig, log: Callable[[str], None]) -> dict[str, object]:
     t = cfg.num_frames
     cfg.frames = -(-cfg.frames // t) * t
     frames = synthetic_frames(2 * t, cfg.img_size, cfg.seed)
@@ -210,10 +245,11 @@ def run_benchmark(cfg: BenchConfig, log: Callable[[str], None] = print) -> dict[
             mode.timings.update(dict.fromkeys(mode.timings, 0.0))
         for r in range(cfg.repeats):
             for mode in modes:
-                start = time.perf_counter()
+                start, cpu = time.perf_counter(), time.process_time()
                 for i in range(cfg.frames):
                     mode.step(frames[i % len(frames)])
                 mode.times.append(time.perf_counter() - start)
+                mode.cpu_times.append(time.process_time() - cpu)
             log(f"repeat {r + 1}/{cfg.repeats}: " + ", ".join(f"{m.name} {cfg.batch * cfg.frames / m.times[-1]:.2f}"
                                                              for m in modes) + " fps")
     report = {name: {**_summary(m, cfg, cfg.frames * cfg.repeats), "gflops_per_frame": gflops[name]}
@@ -229,6 +265,9 @@ def _ratios(modes: dict[str, dict]) -> dict[str, float]:
              "streaming_causal_cached/non_overlapping": ("streaming_causal_cached", "non_overlapping"),
              "streaming_causal/non_overlapping": ("streaming_causal", "non_overlapping"),
              "streaming_causal/naive_sliding": ("streaming_causal", "naive_sliding"),
+             "streaming/naive_sliding_kernels": ("streaming", "naive_sliding_kernels"),
+             "streaming_causal_cached/non_overlapping_kernels": ("streaming_causal_cached", "non_overlapping_kernels"),
+             "streaming_causal/non_overlapping_kernels": ("streaming_causal", "non_overlapping_kernels"),
              "onnxruntime/streaming": ("onnxruntime", "streaming")}
     pairs.update({f"{m}/yolov5": (m, "yolov5") for m in modes if m != "yolov5"})
     return {k: round(modes[a]["fps"] / modes[b]["fps"], 3) for k, (a, b) in pairs.items() if a in modes and b in modes}

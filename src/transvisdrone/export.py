@@ -124,7 +124,7 @@ def export_onnx(model: TransVisDrone, out_dir: str | Path, name: str = "model", 
         model: The detector (CPU; put in eval mode).
         out_dir: Output folder (created).
         name: File name stem.
-        img_size: Square network input, a multiple of the coarsest stride x 4 (e.g. 640).
+        img_size: Square network input, a multiple of the coarsest stride (e.g. 640).
         half: Export fp16 graphs (for GPUs / TensorRT); checked against fp32 PyTorch.
         dynamic_batch: Make the batch dimension dynamic (several streams per call).
         opset: ONNX opset.
@@ -141,7 +141,7 @@ def export_onnx(model: TransVisDrone, out_dir: str | Path, name: str = "model", 
     except ImportError as err:
         raise ExportError(f"ONNX export needs onnx and onnxruntime: pip install 'transvisdrone[export]' ({err})") \
             from None
-    stride = 4 * max(model.strides)
+    stride = max(model.strides)
     if img_size % stride:
         raise ExportError(f"--img must be a multiple of {stride}, got {img_size}")
     out_dir = Path(out_dir)

@@ -45,12 +45,13 @@ class OnnxStreamBackend:
         manifest: The export's `.onnx.json` (or its folder).
         device: `cpu`, or `cuda` / `cuda:N` for onnxruntime's CUDA provider (where installed).
         stride: Frame step inside a clip.
+        threads: onnxruntime's intra-op threads; None for its default (one per core).
 
     The temporal part includes the head, so `mix` returns raw head outputs and `head` passes
     them on; profiles count the head under "temporal".
     """
 
-    def __init__(self, manifest: str | Path, device: str = "cpu", stride: int = 1) -> None:
+    def __init__(self, manifest: str | Path, device: str = "cpu", stride: int = 1, threads: int | None = None) -> None:
         import onnxruntime as ort
 
         folder, info = read_manifest(manifest)
@@ -67,8 +68,11 @@ class OnnxStreamBackend:
                 raise ConfigError("--device cuda with --backend onnxruntime needs onnxruntime-gpu")
             index = int(device.split(":")[1]) if ":" in device else 0
             providers.insert(0, ("CUDAExecutionProvider", {"device_id": index}))
-        self.frame = ort.InferenceSession(str(folder / info["files"]["frame"]), providers=providers)
-        self.temporal = ort.InferenceSession(str(folder / info["files"]["temporal"]), providers=providers)
+        options = ort.SessionOptions()
+        if threads:
+            options.intra_op_num_threads = threads
+        self.frame = ort.InferenceSession(str(folder / info["files"]["frame"]), options, providers=providers)
+        self.temporal = ort.InferenceSession(str(folder / info["files"]["temporal"]), options, providers=providers)
         self.level_names = info["inputs"]["temporal"]
         self.rings = [Ring((self.num_frames - 1) * stride + 1, dim=1) for _ in self.level_names]
         self.stride = stride

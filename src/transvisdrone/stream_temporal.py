@@ -275,3 +275,24 @@ def newest_frame_block(block: TemporalBlock, x: torch.Tensor) -> torch.Tensor:
     y = relayout(y, plan.leave)[:, :, 0]  # B,HW,C'
     out = y if block.proj_out is None else tokens[:, :, -1] + block.proj_out(y)
     return out.transpose(1, 2).reshape(b, c, h, w)
+
+
+def all_frames_block(block: TemporalBlock, x: torch.Tensor) -> torch.Tensor:
+    """A temporal block for every frame of each clip with these kernels (as `block(x)`, for comparisons).
+
+    Args:
+        x: Features Tensor[B*T, C, H, W], the frames of a clip adjacent.
+
+    Returns:
+        Tensor[B*T, C, H, W].
+    """
+    bt, c, h, w = x.shape
+    b, t = bt // block.num_frames, block.num_frames
+    plan = plan_block(block, h, w, x.device, x.dtype)
+    tokens = x.view(b, t, c, h * w).permute(0, 3, 1, 2)  # B*T,C,H,W -> B,HW,T,C
+    y = tokens if block.proj_in is None else block.proj_in(tokens)
+    for i, layer in enumerate(block.layers):
+        y = layer_all_frames(layer, relayout(y, plan.enter[i]), plan.layouts[i], query_bias(plan.biases[i], b, t, t))
+    y = relayout(y, plan.leave)
+    out = y if block.proj_out is None else tokens + block.proj_out(y)
+    return out.permute(0, 2, 3, 1).reshape(bt, c, h, w)

@@ -25,6 +25,9 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--repeats", type=int, default=5, help="timed repeats per mode; the median is reported (default 5)")
     p.add_argument("--repeat-frames", type=int, default=10, help="frames per repeat, rounded up to a multiple of T")
     p.add_argument("--warmup", type=int, default=5, help="untimed frames per mode first (default 5)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="CPU threads for PyTorch and onnxruntime (default: PyTorch's); on a machine shared with other "
+                        "work 1 avoids threads stalling on each other")
     p.add_argument("--rss-frames", type=int, default=0,
                    help="then stream this many synthetic frames (with tracking and a jsonl writer) and record RSS")
     p.add_argument("--json-out", default=None, help="write the report as JSON here")
@@ -37,6 +40,7 @@ def _command(args: argparse.Namespace) -> str:
              f"{args.batch} --device {args.device} --repeats {args.repeats} --repeat-frames {args.repeat_frames} "
              f"--warmup {args.warmup}"]
     parts += ["--half"] if args.half else []
+    parts += [f"--threads {args.threads}"] if args.threads else []
     parts += [f"--temporal-dim {args.temporal_dim}"] if args.temporal_dim else []
     parts += ["--modes " + " ".join(args.modes)] if list(args.modes) != list(MODES) else []
     parts += [f"--rss-frames {args.rss_frames}"] if args.rss_frames else []
@@ -45,11 +49,16 @@ def _command(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    import torch
+
     from ..bench import BenchConfig, format_table, rss_profile, run_benchmark
 
+    if args.threads:
+        torch.set_num_threads(args.threads)
     cfg = BenchConfig(scale=args.model, num_frames=args.frames, img_size=args.img, batch=args.batch,
                       device=args.device, half=args.half, repeats=args.repeats, frames=args.repeat_frames,
-                      warmup=args.warmup, temporal_dim=args.temporal_dim, modes=tuple(args.modes))
+                      warmup=args.warmup, temporal_dim=args.temporal_dim, modes=tuple(args.modes),
+                      threads=args.threads)
     report = run_benchmark(cfg, log=lambda line: print(line, file=sys.stderr))
     report["command"] = _command(args)
     print(format_table(report))

@@ -1,0 +1,106 @@
+"""`transvisdrone detect`: every output format, annotated video, tracking, and bad input."""
+
+import csv
+import json
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from transvisdrone.airborne_io import parse_groundtruth, parse_results
+from transvisdrone.api import Detector
+from transvisdrone.cli import main
+from transvisdrone.config import ModelConfig
+
+FRAMES = 8
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    """(weights path, video path, the decoded frames) of a tiny model and an 8-frame 128x96 clip."""
+    root = tmp_path_factory.mktemp("detect")
+    torch.manual_seed(0)
+    detector = Detector.from_config(ModelConfig.preset("n", num_frames=3, width_multiple=0.125))
+    with torch.no_grad():  # a few confident detections per frame, far from the threshold
+        for conv in detector.model.head.m:
+            conv.weight.mul_(30)
+    weights = root / "tiny.safetensors"
+    detector.save(weights)
+    video = root / "clip.mp4"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 25.0, (128, 96))
+    rng = np.random.default_rng(0)
+    for _ in range(FRAMES):
+        writer.write(rng.integers(0, 255, (96, 128, 3), dtype=np.uint8))
+    writer.release()
+    cap = cv2.VideoCapture(str(video))
+    decoded = [cap.read()[1] for _ in range(FRAMES)]
+    cap.release()
+    return weights, video, decoded
+
+
+def detect(setup, tmp_path, *extra: str) -> int:
+    weights, video, _ = setup
+    return main(["detect", str(video), "--weights", str(weights), "--img", "128", "--conf", "0.25",
+                 "--out", str(tmp_path), "--no-progress", *extra])
+
+
+def test_jsonl_equals_the_python_api(setup, tmp_path, capsys):
+    assert detect(setup, tmp_path) == 0
+    assert f"{FRAMES} frames" in capsys.readouterr().out
+    lines = [json.loads(line) for line in (tmp_path / "clip.jsonl").read_text().splitlines()]
+    assert [e["frame"] for e in lines] == list(range(FRAMES)) and "track_ids" not in lines[0]
+    expected = Detector.from_weights(setup[0]).predict(setup[2], img_size=128, conf=0.25)
+    for entry, det in zip(lines, expected, strict=True):
+        assert len(entry["scores"]) == len(det) > 0
+        np.testing.assert_allclose(sorted(entry["scores"]), sorted(det.scores), atol=1e-4)
+
+
+def test_csv_and_mot_rows(setup, tmp_path):
+    assert detect(setup, tmp_path, "--format", "csv", "--track") == 0
+    rows = list(csv.DictReader((tmp_path / "clip.csv").open()))
+    assert rows and set(rows[0]) == {"frame", "name", "x1", "y1", "x2", "y2", "score", "class", "class_name",
+                                     "track_id"}
+    assert rows[0]["class_name"] == "drone" and float(rows[0]["x2"]) >= float(rows[0]["x1"])
+    assert detect(setup, tmp_path, "--format", "mot") == 0
+    mot = [line.split(",") for line in (tmp_path / "clip.txt").read_text().splitlines()]
+    assert {int(r[0]) for r in mot} <= set(range(1, FRAMES + 1)) and all(len(r) == 10 and r[1] == "-1" for r in mot)
+
+
+def test_aot_results_read_back_with_the_aot_reader(setup, tmp_path):
+    assert detect(setup, tmp_path, "--format", "aot", "--track") == 0
+    results = json.loads((tmp_path / "clip.json").read_text())
+    assert [r["img_name"] for r in results] == [f"clip_{i:06d}" for i in range(FRAMES)]
+    truth = parse_groundtruth({"samples": {"clip": {"entities": [
+        {"img_name": r["img_name"], "blob": {"frame": i}} for i, r in enumerate(results)]}}})
+    parsed = parse_results(results, truth)
+    assert len(parsed.score) == sum(len(r["detections"]) for r in results) > 0
+
+
+def test_tracking_adds_ids_and_the_video_is_written(setup, tmp_path):
+    assert detect(setup, tmp_path, "--track", "--save-video") == 0
+    lines = [json.loads(line) for line in (tmp_path / "clip.jsonl").read_text().splitlines()]
+    assert all(len(e["track_ids"]) == len(e["scores"]) for e in lines)
+    assert any(i > 0 for e in lines for i in e["track_ids"])
+    cap = cv2.VideoCapture(str(tmp_path / "clip.mp4"))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == FRAMES and cap.read()[1].shape == (96, 128, 3)
+    cap.release()
+
+
+def test_frame_folder_and_max_frames(setup, tmp_path):
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for i, frame in enumerate(setup[2]):
+        cv2.imwrite(str(folder / f"{i:04d}.png"), frame)
+    weights = setup[0]
+    assert main(["detect", str(folder), "--weights", str(weights), "--img", "128", "--out", str(tmp_path / "o"),
+                 "--max-frames", "5", "--no-progress"]) == 0
+    names = [json.loads(line)["name"] for line in (tmp_path / "o" / "frames.jsonl").read_text().splitlines()]
+    assert names == [f"{i:04d}.png" for i in range(5)]
+
+
+def test_missing_source_and_weights_fail_with_a_message(setup, tmp_path, capsys):
+    assert main(["detect", str(tmp_path / "none.mp4"), "--weights", str(setup[0])]) == 2
+    assert "none.mp4" in capsys.readouterr().err
+    assert main(["detect", str(setup[1]), "--weights", str(tmp_path / "none.safetensors")]) == 2
+    assert "none.safetensors" in capsys.readouterr().err
