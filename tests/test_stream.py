@@ -195,3 +195,16 @@ def test_ring_keeps_the_last_frames_in_order_and_fills_fresh_streams():
         ring.push(torch.tensor([[float(v)], [10.0 + v]]), fresh=torch.tensor([False, v == 3]))
     assert ring.window().squeeze(-1).tolist() == [[2.0, 3.0, 4.0], [13.0, 13.0, 14.0]]
     assert ring.window(stride=2).squeeze(-1).tolist() == [[2.0, 4.0], [13.0, 14.0]]
+
+
+def test_detector_stream_yields_results_per_frame_with_tracks():
+    model = sharp_model(3)
+    frames = random_frames(5)
+    detector = Detector(model)
+    results = list(detector.stream(frames, img_size=128, conf=0.05))
+    expected = StreamingDetector.from_model(model, img_size=128, conf=0.05).predict(frames)
+    assert [r.index for r in results] == list(range(5)) and results[0].track_ids is None
+    assert [len(r.detections) for r in results] == [len(e) for e in expected]
+    tracked = list(detector.stream(frames, img_size=128, conf=0.05, track=True))
+    assert all(len(r.track_ids) == len(r.detections) for r in tracked)
+    assert any((r.track_ids > 0).any() for r in tracked)

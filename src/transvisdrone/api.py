@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -14,6 +15,9 @@ from .data.letterbox import Letterbox, apply_letterbox, letterbox_params
 from .models import TransVisDrone, build_model
 from .postprocess import Detections, postprocess
 from .weights import model_from_weights, save_weights
+
+if TYPE_CHECKING:
+    from .stream import FrameResult
 
 
 def frame_to_tensor(frame: np.ndarray, box: Letterbox) -> torch.Tensor:
@@ -84,6 +88,31 @@ class Detector:
             results += postprocess(raw, self.model.head.anchors, self.cfg.strides, [box] * len(ends), conf, iou,
                                    max_detections)
         return results
+
+    def stream(self, source: str | int | Path | Iterable[np.ndarray], img_size: int = 640, conf: float = 0.25,
+               iou: float = 0.45, max_detections: int = 300, track: bool = False,
+               cache_layers: bool = False) -> Iterator[FrameResult]:
+        """Detect frame by frame as frames arrive, each on its causal clip (`stream.StreamingDetector`).
+
+        Args:
+            source: Video file, frame folder or glob, camera index, stream URL, or BGR frames.
+            img_size, conf, iou, max_detections: As for `predict`.
+            track: Link detections into tracks (`track.ByteTracker`); results then carry track ids.
+            cache_layers: Causal models: cache every temporal layer (faster, not the clip model exactly).
+
+        Yields:
+            One `stream.FrameResult` per frame, boxes in original-frame pixels.
+        """
+        from .sources import open_source
+        from .stream import StreamingDetector, stream_frames
+        from .track import ByteTracker
+
+        tracker = ByteTracker.for_threshold(conf) if track else None
+        engine = StreamingDetector.from_model(self.model, cache_layers=cache_layers, img_size=img_size,
+                                              conf=tracker.low if tracker else conf, iou=iou,
+                                              max_detections=max_detections)
+        with open_source(source) as frames:
+            yield from stream_frames(engine, frames, tracker)
 
     def _features(self, frames: Sequence[np.ndarray], box: Letterbox, batch_size: int) -> list[torch.Tensor]:
         levels: list[list[torch.Tensor]] = []

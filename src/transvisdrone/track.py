@@ -120,6 +120,12 @@ class ByteTracker:
         self.next_id = 1
         self.started = False
 
+    @classmethod
+    def for_threshold(cls, conf: float) -> ByteTracker:
+        """ByteTrack's settings around a detector score threshold `conf`: high = conf, new tracks from
+        conf + 0.1, low-score detections down to min(0.1, conf) continue tracks."""
+        return cls(high_threshold=conf, low_threshold=min(0.1, conf), new_track_threshold=conf + 0.1)
+
     def _associate(self, tracks: list[Track], boxes: np.ndarray, min_iou: float,
                    frame: int) -> tuple[dict[int, int], list[Track], list[int]]:
         """Match `tracks` to detection `boxes`: ({detection: track id}, unmatched tracks, unmatched detections)."""

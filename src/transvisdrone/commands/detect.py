@@ -64,8 +64,7 @@ def run(args: argparse.Namespace) -> int:
     from ..stream import stream_frames
     from ..track import ByteTracker
 
-    tracker = ByteTracker(high_threshold=args.conf, low_threshold=min(0.1, args.conf),
-                          new_track_threshold=args.conf + 0.1) if args.track else None
+    tracker = ByteTracker.for_threshold(args.conf) if args.track else None
     engine, names = _engine(args, tracker.low if tracker else args.conf)
     source = open_source(args.source)
     out = Path(args.out)
