@@ -199,12 +199,15 @@ def test_ring_keeps_the_last_frames_in_order_and_fills_fresh_streams():
 
 def test_detector_stream_yields_results_per_frame_with_tracks():
     model = sharp_model(3)
+    with torch.no_grad():  # a few confident detections per frame, to start tracks
+        for conv in model.head.m:
+            conv.weight.mul_(30)
     frames = random_frames(5)
     detector = Detector(model)
-    results = list(detector.stream(frames, img_size=128, conf=0.05))
-    expected = StreamingDetector.from_model(model, img_size=128, conf=0.05).predict(frames)
+    results = list(detector.stream(frames, img_size=128, conf=0.25))
+    expected = StreamingDetector.from_model(model, img_size=128, conf=0.25).predict(frames)
     assert [r.index for r in results] == list(range(5)) and results[0].track_ids is None
     assert [len(r.detections) for r in results] == [len(e) for e in expected]
-    tracked = list(detector.stream(frames, img_size=128, conf=0.05, track=True))
+    tracked = list(detector.stream(frames, img_size=128, conf=0.25, track=True))
     assert all(len(r.track_ids) == len(r.detections) for r in tracked)
     assert any((r.track_ids > 0).any() for r in tracked)
