@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import warnings
 from pathlib import Path
 
 import torch
@@ -94,8 +93,3 @@ def freeze_norm_layers(model: torch.nn.Module) -> None:
             for p in m.parameters():
                 p.requires_grad_(False)
 
-
-def warn_small_batch(cfg: TrainConfig, world: int) -> None:
-    if cfg.batch * world < 4 and not cfg.freeze_norm:
-        warnings.warn(f"a global batch of {cfg.batch * world} clips gives noisy BatchNorm statistics; "
-                      f"consider freeze_norm when fine-tuning", stacklevel=2)
