@@ -5,7 +5,7 @@ look like static specks, only motion separates them from clutter) for the same n
 from scratch, on the CPU, and are scored on the same validation split. Equal epochs, not equal
 wall-clock: the T = 3 arm costs more per epoch (its time is reported).
 
-Usage: python benchmarks/learns.py [--epochs 6] [--img 160] [--out benchmarks/learns.md]
+Usage: python benchmarks/learns.py [--epochs 6] [--img 160] [--difficulty temporal|normal|easy]
 """
 
 from __future__ import annotations
@@ -41,22 +41,24 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--epochs", type=int, default=6)
     parser.add_argument("--img", type=int, default=160)
+    parser.add_argument("--difficulty", default="temporal", choices=["easy", "normal", "temporal"])
     parser.add_argument("--work", default="runs/learns")
-    parser.add_argument("--out", default="benchmarks/learns.md")
+    parser.add_argument("--out", default=None, help="default benchmarks/learns-DIFFICULTY.md")
     args = parser.parse_args()
-    work = Path(args.work)
+    work = Path(args.work) / args.difficulty
     data = write_synthetic(work / "data", SynthConfig(videos=8, frames=60, size=(320, 256), seed=3,
-                                                      difficulty="temporal"))
+                                                      difficulty=args.difficulty))
     results = [train_arm(data, work / f"T{t}", t, args.epochs, args.img) for t in (1, 3)]
     lines = ["# Training learns; T = 3 against T = 1 on synthetic video", "",
-             f"Command: `python benchmarks/learns.py --epochs {args.epochs} --img {args.img}` (CPU, 2 cores).",
-             "Data: `SynthConfig(videos=8, frames=60, size=(320, 256), seed=3, difficulty='temporal')`, "
+             f"Command: `python benchmarks/learns.py --epochs {args.epochs} --img {args.img} --difficulty "
+             f"{args.difficulty}` (CPU, 2 cores).",
+             f"Data: `SynthConfig(videos=8, frames=60, size=(320, 256), seed=3, difficulty='{args.difficulty}')`, "
              "split by the generator; validation scores every 2nd frame, AP50 = VOC 11-point.", "",
              "| T | epochs | best val AP50 (epoch) | last AP50 | P | R | minutes |", "|---|---|---|---|---|---|---|"]
     for r in results:
         lines.append(f"| {r['T']} | {r['epochs']} | {r['best_ap50']:.3f} ({r['best_epoch']}) | {r['last_ap50']:.3f} | "
                      f"{r['precision']:.3f} | {r['recall']:.3f} | {r['minutes']} |")
-    Path(args.out).write_text("\n".join(lines) + "\n")
+    Path(args.out or f"benchmarks/learns-{args.difficulty}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 
