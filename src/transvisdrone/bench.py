@@ -1,19 +1,5 @@
-"""Throughput benchmark: frames per second and latency of the ways to run the detector on video.
-
-Modes, all on the same synthetic frames at `img_size` x `img_size`, one result per frame:
-
-- `yolov5`: the single-frame model of the same scale (T = 1), the baseline.
-- `naive_sliding`: the clip model on each frame's whole causal clip (the authors' offline inference).
-- `streaming`: the engine, clip-exact (`stream_cache.ExactLevelCache`).
-- `streaming_causal`: the engine on a causal model, clip-exact.
-- `streaming_causal_cached`: the engine on a causal model with every temporal layer cached.
-- `non_overlapping`: the clip model on T new frames at once (the authors' real-time mode): a
-  frame's result waits for the rest of its clip.
-- `naive_sliding_kernels`, `non_overlapping_kernels`: the same two with the engine's window
-  attention (`stream_temporal.all_frames_block`) in place of the model's, so that the ratios to
-  streaming show what caching saves apart from the faster kernels.
-- `onnxruntime`: the engine on the exported frame and temporal parts.
-- `streaming_tdim<D>`: the engine on a model whose temporal blocks run at width D.
+"""Throughput benchmark: frames per second and latency of the ways to run the detector on video
+(`bench_modes` lists them).
 
 Modes run round-robin, one repeat of each in turn, so load changes on a shared machine hit all
 alike; each figure is the median over repeats, after warm-up. Latency is the mean time from a
@@ -29,167 +15,16 @@ import statistics
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode, sdpa_flop_count
 
-from .api import frame_to_tensor
-from .config import ModelConfig, TemporalConfig
-from .data.letterbox import letterbox_params
-from .models import TransVisDrone, build_model
-from .postprocess import postprocess
-from .stream import STAGES, StreamingDetector
-from .stream_temporal import all_frames_block
+from .bench_modes import MODES, BenchConfig, Mode, bench_model, build_modes, synthetic_frames
+from .stream import StreamingDetector
 
-MODES = ("yolov5", "naive_sliding", "naive_sliding_kernels", "streaming", "streaming_causal", "streaming_causal_cached",
-         "non_overlapping", "non_overlapping_kernels", "onnxruntime")
-
-
-@dataclass
-class BenchConfig:
-    """What to measure. `frames` per repeat is rounded up to a multiple of T."""
-
-    scale: str = "s"
-    num_frames: int = 5
-    img_size: int = 640
-    batch: int = 1
-    device: str = "cpu"
-    half: bool = False
-    repeats: int = 5
-    frames: int = 10
-    warmup: int = 5
-    temporal_dim: int | None = None
-    modes: tuple[str, ...] = MODES
-    seed: int = 0
-    width_multiple: float | None = None  # overrides the scale's width (small test models)
-    threads: int | None = None  # CPU threads for PyTorch and onnxruntime; None keeps PyTorch's default
-
-
-def synthetic_frames(count: int, size: int, seed: int = 0) -> list[np.ndarray]:
-    """BGR uint8 frames: textured sky with a few small dark squares moving across."""
-    rng = np.random.default_rng(seed)
-    base = (rng.normal(150, 20, (size, size, 3))).clip(0, 255).astype(np.uint8)
-    frames = []
-    for i in range(count):
-        frame = base.copy()
-        for k in range(3):
-            x, y = (40 + 37 * k + 9 * i) % (size - 12), (60 + 53 * k + 4 * i) % (size - 12)
-            frame[y:y + 8, x:x + 8] = 30
-        frames.append(frame)
-    return frames
-
-
-@dataclass
-class _Mode:
-    """A benchmark mode: `step(frame)` feeds one frame to every stream; `frames_per_result` is 1 or T."""
-
-    name: str
-    step: Callable[[np.ndarray], None]
-    timings: dict[str, float]
-    frames_per_result: int = 1
-    times: list[float] = field(default_factory=list)
-    cpu_times: list[float] = field(default_factory=list)
-
-
-class _Stages:
-    """Seconds per stage, synchronising the device so GPU work is counted where it happens."""
-
-    def __init__(self, device: torch.device) -> None:
-        self.device = device
-        self.timings = dict.fromkeys(STAGES, 0.0)
-
-    def run(self, name: str, fn: Callable[[], object]) -> object:
-        start = time.perf_counter()
-        out = fn()
-        if self.device.type == "cuda":
-            torch.cuda.synchronize(self.device)
-        self.timings[name] += time.perf_counter() - start
-        return out
-
-
-def _build(cfg: BenchConfig, num_frames: int, causal: bool = False, temporal_dim: int | None = None) -> TransVisDrone:
-    torch.manual_seed(cfg.seed)
-    model = build_model(ModelConfig.preset(cfg.scale, num_frames=num_frames, width_multiple=cfg.width_multiple,
-                                           temporal=TemporalConfig(causal=causal, temporal_dim=temporal_dim)))
-    model = model.to(cfg.device).eval()
-    return model.half() if cfg.half else model
-
-
-def _engine_mode(name: str, engine: StreamingDetector, batch: int) -> _Mode:
-    return _Mode(name, lambda frame: engine.update([frame] * batch), engine.timings)
-
-
-def _clip_mode(name: str, model: TransVisDrone, cfg: BenchConfig, sliding: bool) -> _Mode:
-    """The clip model: per frame on its sliding clip, or per T frames on the T new ones; names ending in
-    `_kernels` run the temporal blocks with the engine's window attention."""
-    if name.endswith("_kernels"):
-        def mix(feats: list[torch.Tensor]) -> list[torch.Tensor]:
-            return [all_frames_block(block, x) for block, x in zip(model.temporal, feats, strict=True)]
-    else:
-        mix = model.mix
-    t, device = model.num_frames, torch.device(cfg.device)
-    dtype = torch.float16 if cfg.half else torch.float32
-    box = letterbox_params((cfg.img_size, cfg.img_size), cfg.img_size, max(model.strides))
-    stages, recent = _Stages(device), []
-
-    @torch.inference_mode()
-    def step(frame: np.ndarray) -> None:
-        x = stages.run("preprocess", lambda: frame_to_tensor(frame, box)[None].expand(cfg.batch, -1, -1, -1)
-                       .to(device, dtype))
-        recent.append(x)
-        if sliding:
-            while len(recent) < t:  # start of the stream: the first frame repeated
-                recent.insert(0, recent[0])
-            del recent[:-t]
-        elif len(recent) < t:
-            return
-        clip = torch.stack(recent, dim=1).flatten(0, 1)  # B*T,3,H,W
-        feats = stages.run("backbone_neck", lambda: model.extract(clip))
-        mixed = stages.run("temporal", lambda: mix(feats))
-        raw = stages.run("head", lambda: model.head(mixed))
-        keep = [r.view(cfg.batch, t, *r.shape[1:])[:, -1] if sliding else r for r in raw]
-        count = cfg.batch if sliding else cfg.batch * t
-        stages.run("nms", lambda: postprocess(keep, model.head.anchors, model.strides, [box] * count))
-        if not sliding:
-            recent.clear()
-
-    return _Mode(name, step, stages.timings, 1 if sliding else t)
-
-
-def _modes(cfg: BenchConfig, workdir: str) -> list[_Mode]:
-    t, b = cfg.num_frames, cfg.batch
-    kw = {"num_streams": b, "img_size": cfg.img_size, "square": True, "profile": True}
-    model = _build(cfg, t)
-    causal = _build(cfg, t, causal=True) if {"streaming_causal", "streaming_causal_cached"} & set(cfg.modes) else None
-    makers: dict[str, Callable[[], _Mode]] = {
-        "yolov5": lambda: _engine_mode("yolov5", StreamingDetector.from_model(_build(cfg, 1), **kw), b),
-        "naive_sliding": lambda: _clip_mode("naive_sliding", model, cfg, sliding=True),
-        "naive_sliding_kernels": lambda: _clip_mode("naive_sliding_kernels", model, cfg, sliding=True),
-        "streaming": lambda: _engine_mode("streaming", StreamingDetector.from_model(model, **kw), b),
-        "streaming_causal": lambda: _engine_mode("streaming_causal", StreamingDetector.from_model(causal, **kw), b),
-        "streaming_causal_cached": lambda: _engine_mode(
-            "streaming_causal_cached", StreamingDetector.from_model(causal, cache_layers=True, **kw), b),
-        "non_overlapping": lambda: _clip_mode("non_overlapping", model, cfg, sliding=False),
-        "non_overlapping_kernels": lambda: _clip_mode("non_overlapping_kernels", model, cfg, sliding=False),
-        "onnxruntime": lambda: _onnx_mode(model, cfg, workdir, kw),
-    }
-    modes = [makers[name]() for name in cfg.modes]
-    if cfg.temporal_dim:
-        engine = StreamingDetector.from_model(_build(cfg, t, temporal_dim=cfg.temporal_dim), **kw)
-        modes.append(_engine_mode(f"streaming_tdim{cfg.temporal_dim}", engine, b))
-    return modes
-
-
-def _onnx_mode(model: TransVisDrone, cfg: BenchConfig, workdir: str, kw: dict) -> _Mode:
-    from .export import export_onnx
-    from .stream_onnx import OnnxStreamBackend
-
-    manifest = export_onnx(model, workdir, img_size=cfg.img_size, half=cfg.half, dynamic_batch=cfg.batch > 1)
-    engine = StreamingDetector(OnnxStreamBackend(manifest, cfg.device, threads=torch.get_num_threads()), **kw)
-    return _engine_mode("onnxruntime", engine, cfg.batch)
+__all__ = ["MODES", "BenchConfig", "format_table", "rss_profile", "run_benchmark"]
 
 
 def _attention_flops(query_shape: torch.Size, key_shape: torch.Size, value_shape: torch.Size, *args: object,
@@ -197,7 +32,7 @@ def _attention_flops(query_shape: torch.Size, key_shape: torch.Size, value_shape
     return sdpa_flop_count(query_shape, key_shape, value_shape)
 
 
-def _gflops(mode: _Mode, frame: np.ndarray, batch: int) -> float | None:
+def _gflops(mode: Mode, frame: np.ndarray, batch: int) -> float | None:
     """GFLOPs per stream-frame of `mode`, counted over one result's worth of steps (None outside PyTorch)."""
     # the counter has no formula for the CPU flash-attention kernel the engine's 4-D SDPA calls take
     cpu_flash = {torch.ops.aten._scaled_dot_product_flash_attention_for_cpu: _attention_flops}
@@ -208,7 +43,7 @@ def _gflops(mode: _Mode, frame: np.ndarray, batch: int) -> float | None:
     return round(flops / 1e9 / mode.frames_per_result / batch, 3) if flops else None
 
 
-def _summary(mode: _Mode, cfg: BenchConfig, frames_timed: int) -> dict[str, object]:
+def _summary(mode: Mode, cfg: BenchConfig, frames_timed: int) -> dict[str, object]:
     per_repeat = [cfg.batch * cfg.frames / s for s in mode.times]
     fps = statistics.median(per_repeat)
     result_s = mode.frames_per_result * cfg.batch / fps  # compute time of one step that yields results
@@ -236,7 +71,7 @@ def _run(cfg: BenchConfig, log: Callable[[str], None]) -> dict[str, object]:
     cfg.frames = -(-cfg.frames // t) * t
     frames = synthetic_frames(2 * t, cfg.img_size, cfg.seed)
     with tempfile.TemporaryDirectory() as workdir:
-        modes = _modes(cfg, workdir)
+        modes = build_modes(cfg, workdir)
         gflops = {}
         for mode in modes:
             for i in range(-(-cfg.warmup // t) * t):
@@ -268,7 +103,9 @@ def _ratios(modes: dict[str, dict]) -> dict[str, float]:
              "streaming/naive_sliding_kernels": ("streaming", "naive_sliding_kernels"),
              "streaming_causal_cached/non_overlapping_kernels": ("streaming_causal_cached", "non_overlapping_kernels"),
              "streaming_causal/non_overlapping_kernels": ("streaming_causal", "non_overlapping_kernels"),
-             "onnxruntime/streaming": ("onnxruntime", "streaming")}
+             "onnxruntime/streaming": ("onnxruntime", "streaming"),
+             "streaming/streaming_uncached": ("streaming", "streaming_uncached"),
+             "streaming_causal_cached/streaming_causal": ("streaming_causal_cached", "streaming_causal")}
     pairs.update({f"{m}/yolov5": (m, "yolov5") for m in modes if m != "yolov5"})
     return {k: round(modes[a]["fps"] / modes[b]["fps"], 3) for k, (a, b) in pairs.items() if a in modes and b in modes}
 
@@ -313,7 +150,7 @@ def rss_profile(cfg: BenchConfig, total: int, samples: int = 10) -> dict[str, li
     from .stream import stream_frames
     from .track import ByteTracker
 
-    model = _build(cfg, cfg.num_frames)
+    model = bench_model(cfg, cfg.num_frames)
     engine = StreamingDetector.from_model(model, img_size=cfg.img_size, conf=0.001, max_detections=20)
     tracker = ByteTracker(high_threshold=0.0011, low_threshold=0.001, new_track_threshold=0.0012)
     frames = synthetic_frames(2 * cfg.num_frames, cfg.img_size, cfg.seed)

@@ -29,7 +29,7 @@ from torch import nn
 
 from .errors import TransVisDroneError
 from .models import TransVisDrone
-from .stream_temporal import newest_frame_block
+from .stream_temporal import newest_frame_block, plan_block
 
 FORMAT = "transvisdrone-onnx"
 TOLERANCE = {"float32": 1e-4, "float16": 2e-2}
@@ -51,17 +51,28 @@ class FramePart(nn.Module):
 
 
 class TemporalPart(nn.Module):
-    """Temporal blocks + head for the newest frame of T cached feature sets (`stream_temporal`)."""
+    """Temporal blocks + head for the newest frame of T cached feature sets (`stream_temporal`).
 
-    def __init__(self, model: TransVisDrone) -> None:
+    Args:
+        model: The detector.
+        sizes: Per level the feature map's (H, W): the window gathers and attention biases are
+            made here, so that the graph holds them as constants.
+    """
+
+    def __init__(self, model: TransVisDrone, sizes: list[tuple[int, int]]) -> None:
         super().__init__()
         self.model = model
+        param = next(model.parameters())
+        with torch.no_grad():
+            self.plans = [plan_block(block, h, w, param.device, param.dtype)
+                          for block, (h, w) in zip(model.temporal or [], sizes, strict=False)]
 
     def forward(self, *feats: torch.Tensor) -> tuple[torch.Tensor, ...]:
         if self.model.temporal is None:
             newest = [x[:, -1] for x in feats]
         else:
-            newest = [newest_frame_block(block, x) for block, x in zip(self.model.temporal, feats, strict=True)]
+            newest = [newest_frame_block(block, x, plan)
+                      for block, x, plan in zip(self.model.temporal, feats, self.plans, strict=True)]
         return tuple(self.model.head(newest))
 
 
@@ -76,7 +87,10 @@ class ClipPart(nn.Module):
         return tuple(self.model(clips))
 
 
-PARTS: dict[str, type[nn.Module]] = {"clip": ClipPart, "frame": FramePart, "temporal": TemporalPart}
+def _part(name: str, model: TransVisDrone, sizes: list[tuple[int, int]]) -> nn.Module:
+    if name == "temporal":
+        return TemporalPart(model, sizes)
+    return ClipPart(model) if name == "clip" else FramePart(model)
 
 
 def _parts(clips: torch.Tensor, feats: list[torch.Tensor], levels: list[str],
@@ -156,12 +170,13 @@ def export_onnx(model: TransVisDrone, out_dir: str | Path, name: str = "model", 
     with torch.no_grad():  # inference-mode tensors cannot be traced
         feats = [f.view(batch, t, *f.shape[1:]) for f in model.extract(clips.flatten(0, 1))]
     exported = copy.deepcopy(model).to(dtype)
+    sizes = [tuple(f.shape[-2:]) for f in feats]
     files, errors = {}, {}
     for part, (inputs, outputs, args) in _parts(clips, feats, levels, raw).items():
         path = out_dir / f"{name}.{part}.onnx"
-        _export(PARTS[part](exported), tuple(a.to(dtype) for a in args), path, inputs, outputs, dynamic_batch,
-                opset)
-        errors[part] = _check(path, PARTS[part](model), args, inputs, "float16" if half else "float32")
+        _export(_part(part, exported, sizes), tuple(a.to(dtype) for a in args), path, inputs, outputs,
+                dynamic_batch, opset)
+        errors[part] = _check(path, _part(part, model, sizes), args, inputs, "float16" if half else "float32")
         files[part] = path.name
     manifest = {"format": FORMAT, "version": 1, "model_config": model.cfg.to_dict(),
                 "input_size": [img_size, img_size], "dtype": "float16" if half else "float32",

@@ -252,18 +252,20 @@ def plan_block(block: TemporalBlock, height: int, width: int, device: torch.devi
     return BlockPlan(layouts, enter, relayout_index(previous, frame), biases)
 
 
-def newest_frame_block(block: TemporalBlock, x: torch.Tensor) -> torch.Tensor:
+def newest_frame_block(block: TemporalBlock, x: torch.Tensor, plan: BlockPlan | None = None) -> torch.Tensor:
     """A temporal block's output for the newest frame of each clip, without caches.
 
     Args:
         block: The level's temporal block (eval mode).
         x: Features Tensor[B, T, C, H, W], oldest frame first.
+        plan: `plan_block` for this size, if already made (an exported graph then holds its
+            gathers and biases as constants instead of computing them).
 
     Returns:
         Tensor[B, C, H, W], equal to the clip model's output for the last frame.
     """
     b, t, c, h, w = x.shape
-    plan = plan_block(block, h, w, x.device, x.dtype)
+    plan = plan or plan_block(block, h, w, x.device, x.dtype)
     tokens = x.permute(0, 3, 4, 1, 2).reshape(b, h * w, t, c)  # B,T,C,H,W -> B,HW,T,C
     y = tokens if block.proj_in is None else block.proj_in(tokens)
     last = len(block.layers) - 1

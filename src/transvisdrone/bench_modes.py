@@ -1,0 +1,213 @@
+"""The benchmark's modes: each a way to run the detector on video, fed one frame at a time.
+
+Modes, all on the same synthetic frames at `img_size` x `img_size`, one result per frame:
+
+- `yolov5`: the single-frame model of the same scale (T = 1), the baseline.
+- `naive_sliding`: the clip model on each frame's whole causal clip (the authors' offline inference).
+- `streaming`: the engine, clip-exact (`stream_cache.ExactLevelCache`).
+- `streaming_uncached`: the same with only the features in the ring (as the exported temporal
+  part works): what caching the first layer's q/k/v saves.
+- `streaming_causal`: the engine on a causal model, clip-exact.
+- `streaming_causal_cached`: the engine on a causal model with every temporal layer cached.
+- `non_overlapping`: the clip model on T new frames at once (the authors' real-time mode): a
+  frame's result waits for the rest of its clip.
+- `naive_sliding_kernels`, `non_overlapping_kernels`: the same two with the engine's window
+  attention (`stream_temporal.all_frames_block`) in place of the model's, so that the ratios to
+  streaming show what caching saves apart from the faster kernels.
+- `onnxruntime`: the engine on the exported frame and temporal parts.
+- `streaming_tdim<D>`: the engine on a model whose temporal blocks run at width D.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from .api import frame_to_tensor
+from .config import ModelConfig, TemporalConfig
+from .data.letterbox import letterbox_params
+from .models import TransVisDrone, build_model
+from .postprocess import postprocess
+from .stream import STAGES, StreamingDetector, TorchStreamBackend
+from .stream_cache import Ring
+from .stream_temporal import all_frames_block, newest_frame_block, plan_block
+
+MODES = ("yolov5", "naive_sliding", "naive_sliding_kernels", "streaming", "streaming_uncached", "streaming_causal",
+         "streaming_causal_cached", "non_overlapping", "non_overlapping_kernels", "onnxruntime")
+
+
+@dataclass
+class BenchConfig:
+    """What to measure. `frames` per repeat is rounded up to a multiple of T."""
+
+    scale: str = "s"
+    num_frames: int = 5
+    img_size: int = 640
+    batch: int = 1
+    device: str = "cpu"
+    half: bool = False
+    repeats: int = 5
+    frames: int = 10
+    warmup: int = 5
+    temporal_dim: int | None = None
+    modes: tuple[str, ...] = MODES
+    seed: int = 0
+    width_multiple: float | None = None  # overrides the scale's width (small test models)
+    threads: int | None = None  # CPU threads for PyTorch and onnxruntime; None keeps PyTorch's default
+
+
+def synthetic_frames(count: int, size: int, seed: int = 0) -> list[np.ndarray]:
+    """BGR uint8 frames: textured sky with a few small dark squares moving across."""
+    rng = np.random.default_rng(seed)
+    base = (rng.normal(150, 20, (size, size, 3))).clip(0, 255).astype(np.uint8)
+    frames = []
+    for i in range(count):
+        frame = base.copy()
+        for k in range(3):
+            x, y = (40 + 37 * k + 9 * i) % (size - 12), (60 + 53 * k + 4 * i) % (size - 12)
+            frame[y:y + 8, x:x + 8] = 30
+        frames.append(frame)
+    return frames
+
+
+@dataclass
+class Mode:
+    """A benchmark mode: `step(frame)` feeds one frame to every stream; `frames_per_result` is 1 or T."""
+
+    name: str
+    step: Callable[[np.ndarray], None]
+    timings: dict[str, float]
+    frames_per_result: int = 1
+    times: list[float] = field(default_factory=list)
+    cpu_times: list[float] = field(default_factory=list)
+
+
+class _Stages:
+    """Seconds per stage, synchronising the device so GPU work is counted where it happens."""
+
+    def __init__(self, device: torch.device) -> None:
+        self.device = device
+        self.timings = dict.fromkeys(STAGES, 0.0)
+
+    def run(self, name: str, fn: Callable[[], object]) -> object:
+        start = time.perf_counter()
+        out = fn()
+        if self.device.type == "cuda":
+            torch.cuda.synchronize(self.device)
+        self.timings[name] += time.perf_counter() - start
+        return out
+
+
+def bench_model(cfg: BenchConfig, num_frames: int, causal: bool = False,
+                temporal_dim: int | None = None) -> TransVisDrone:
+    """A freshly initialised model of `cfg`'s scale on its device (fp16 with `half`)."""
+    torch.manual_seed(cfg.seed)
+    model = build_model(ModelConfig.preset(cfg.scale, num_frames=num_frames, width_multiple=cfg.width_multiple,
+                                           temporal=TemporalConfig(causal=causal, temporal_dim=temporal_dim)))
+    model = model.to(cfg.device).eval()
+    return model.half() if cfg.half else model
+
+
+class _FeatureRingBackend(TorchStreamBackend):
+    """The clip-exact step without the first-layer q/k/v cache: rings of features only."""
+
+    def __init__(self, model: TransVisDrone) -> None:
+        super().__init__(model)
+        self.rings = [Ring(model.num_frames) for _ in model.temporal]
+        self.plans: list = []
+
+    def mix(self, feats: list[torch.Tensor], fresh: torch.Tensor) -> list[torch.Tensor]:
+        if not self.plans:
+            self.plans = [plan_block(b, *x.shape[-2:], x.device, x.dtype)
+                          for b, x in zip(self.model.temporal, feats, strict=True)]
+        out = []
+        for block, ring, plan, x in zip(self.model.temporal, self.rings, self.plans, feats, strict=True):
+            ring.push(x, fresh)
+            out.append(newest_frame_block(block, ring.window(), plan))
+        return out
+
+    def reset(self) -> None:
+        for ring in self.rings:
+            ring.clear()
+
+
+def _engine_mode(name: str, engine: StreamingDetector, batch: int) -> Mode:
+    return Mode(name, lambda frame: engine.update([frame] * batch), engine.timings)
+
+
+def _clip_mode(name: str, model: TransVisDrone, cfg: BenchConfig, sliding: bool) -> Mode:
+    """The clip model: per frame on its sliding clip, or per T frames on the T new ones; names ending in
+    `_kernels` run the temporal blocks with the engine's window attention."""
+    if name.endswith("_kernels"):
+        def mix(feats: list[torch.Tensor]) -> list[torch.Tensor]:
+            return [all_frames_block(block, x) for block, x in zip(model.temporal, feats, strict=True)]
+    else:
+        mix = model.mix
+    t, device = model.num_frames, torch.device(cfg.device)
+    dtype = torch.float16 if cfg.half else torch.float32
+    box = letterbox_params((cfg.img_size, cfg.img_size), cfg.img_size, max(model.strides))
+    stages, recent = _Stages(device), []
+
+    @torch.inference_mode()
+    def step(frame: np.ndarray) -> None:
+        x = stages.run("preprocess", lambda: frame_to_tensor(frame, box)[None].expand(cfg.batch, -1, -1, -1)
+                       .to(device, dtype))
+        recent.append(x)
+        if sliding:
+            while len(recent) < t:  # start of the stream: the first frame repeated
+                recent.insert(0, recent[0])
+            del recent[:-t]
+        elif len(recent) < t:
+            return
+        clip = torch.stack(recent, dim=1).flatten(0, 1)  # B*T,3,H,W
+        feats = stages.run("backbone_neck", lambda: model.extract(clip))
+        mixed = stages.run("temporal", lambda: mix(feats))
+        raw = stages.run("head", lambda: model.head(mixed))
+        keep = [r.view(cfg.batch, t, *r.shape[1:])[:, -1] if sliding else r for r in raw]
+        count = cfg.batch if sliding else cfg.batch * t
+        stages.run("nms", lambda: postprocess(keep, model.head.anchors, model.strides, [box] * count))
+        if not sliding:
+            recent.clear()
+
+    return Mode(name, step, stages.timings, 1 if sliding else t)
+
+
+def build_modes(cfg: BenchConfig, workdir: str) -> list[Mode]:
+    """The modes `cfg` names (plus `streaming_tdim<D>` with `temporal_dim`); `workdir` takes ONNX files."""
+    t, b = cfg.num_frames, cfg.batch
+    kw = {"num_streams": b, "img_size": cfg.img_size, "square": True, "profile": True}
+    model = bench_model(cfg, t)
+    causal = bench_model(cfg, t, causal=True) if {"streaming_causal", "streaming_causal_cached"} & set(cfg.modes) \
+        else None
+    makers: dict[str, Callable[[], Mode]] = {
+        "yolov5": lambda: _engine_mode("yolov5", StreamingDetector.from_model(bench_model(cfg, 1), **kw), b),
+        "naive_sliding": lambda: _clip_mode("naive_sliding", model, cfg, sliding=True),
+        "naive_sliding_kernels": lambda: _clip_mode("naive_sliding_kernels", model, cfg, sliding=True),
+        "streaming": lambda: _engine_mode("streaming", StreamingDetector.from_model(model, **kw), b),
+        "streaming_uncached": lambda: _engine_mode("streaming_uncached",
+                                                   StreamingDetector(_FeatureRingBackend(model), **kw), b),
+        "streaming_causal": lambda: _engine_mode("streaming_causal", StreamingDetector.from_model(causal, **kw), b),
+        "streaming_causal_cached": lambda: _engine_mode(
+            "streaming_causal_cached", StreamingDetector.from_model(causal, cache_layers=True, **kw), b),
+        "non_overlapping": lambda: _clip_mode("non_overlapping", model, cfg, sliding=False),
+        "non_overlapping_kernels": lambda: _clip_mode("non_overlapping_kernels", model, cfg, sliding=False),
+        "onnxruntime": lambda: _onnx_mode(model, cfg, workdir, kw),
+    }
+    modes = [makers[name]() for name in cfg.modes]
+    if cfg.temporal_dim:
+        engine = StreamingDetector.from_model(bench_model(cfg, t, temporal_dim=cfg.temporal_dim), **kw)
+        modes.append(_engine_mode(f"streaming_tdim{cfg.temporal_dim}", engine, b))
+    return modes
+
+
+def _onnx_mode(model: TransVisDrone, cfg: BenchConfig, workdir: str, kw: dict) -> Mode:
+    from .export import export_onnx
+    from .stream_onnx import OnnxStreamBackend
+
+    manifest = export_onnx(model, workdir, img_size=cfg.img_size, half=cfg.half, dynamic_batch=cfg.batch > 1)
+    engine = StreamingDetector(OnnxStreamBackend(manifest, cfg.device, threads=torch.get_num_threads()), **kw)
+    return _engine_mode("onnxruntime", engine, cfg.batch)
