@@ -72,6 +72,9 @@ def _run(cfg: BenchConfig, log: Callable[[str], None]) -> dict[str, object]:
     frames = synthetic_frames(2 * t, cfg.img_size, cfg.seed)
     with tempfile.TemporaryDirectory() as workdir:
         modes = build_modes(cfg, workdir)
+        skipped = [name for name in cfg.modes if name not in {m.name for m in modes}]
+        if skipped:
+            log(f"skipped (not available on {cfg.device}): {', '.join(skipped)}")
         gflops = {}
         for mode in modes:
             for i in range(-(-cfg.warmup // t) * t):
@@ -90,8 +93,19 @@ def _run(cfg: BenchConfig, log: Callable[[str], None]) -> dict[str, object]:
     report = {name: {**_summary(m, cfg, cfg.frames * cfg.repeats), "gflops_per_frame": gflops[name]}
               for name, m in ((m.name, m) for m in modes)}
     return {"config": {k: v for k, v in cfg.__dict__.items()}, "modes": report, "ratios": _ratios(report),
-            "device": torch.cuda.get_device_name(cfg.device) if cfg.device.startswith("cuda") else "cpu",
-            "torch": torch.__version__, "threads": torch.get_num_threads()}
+            "skipped": skipped, "device": _device_name(cfg.device), "torch": torch.__version__,
+            "threads": torch.get_num_threads(), "cpu_count": os.cpu_count()}
+
+
+def _device_name(device: str) -> str:
+    if device.startswith("cuda"):
+        return torch.cuda.get_device_name(device)
+    try:
+        with open("/proc/cpuinfo") as f:
+            names = [line.split(":", 1)[1].strip() for line in f if line.startswith("model name")]
+        return f"cpu: {names[0]}" if names else "cpu"
+    except OSError:
+        return "cpu"
 
 
 def _ratios(modes: dict[str, dict]) -> dict[str, float]:

@@ -177,7 +177,8 @@ def _clip_mode(name: str, model: TransVisDrone, cfg: BenchConfig, sliding: bool)
 
 
 def build_modes(cfg: BenchConfig, workdir: str) -> list[Mode]:
-    """The modes `cfg` names (plus `streaming_tdim<D>` with `temporal_dim`); `workdir` takes ONNX files."""
+    """The modes `cfg` names (plus `streaming_tdim<D>` with `temporal_dim`) that this machine can run;
+    `workdir` takes ONNX files."""
     t, b = cfg.num_frames, cfg.batch
     kw = {"num_streams": b, "img_size": cfg.img_size, "square": True, "profile": True}
     model = bench_model(cfg, t)
@@ -197,16 +198,22 @@ def build_modes(cfg: BenchConfig, workdir: str) -> list[Mode]:
         "non_overlapping_kernels": lambda: _clip_mode("non_overlapping_kernels", model, cfg, sliding=False),
         "onnxruntime": lambda: _onnx_mode(model, cfg, workdir, kw),
     }
-    modes = [makers[name]() for name in cfg.modes]
+    modes = [mode for mode in (makers[name]() for name in cfg.modes) if mode is not None]
     if cfg.temporal_dim:
         engine = StreamingDetector.from_model(bench_model(cfg, t, temporal_dim=cfg.temporal_dim), **kw)
         modes.append(_engine_mode(f"streaming_tdim{cfg.temporal_dim}", engine, b))
     return modes
 
 
-def _onnx_mode(model: TransVisDrone, cfg: BenchConfig, workdir: str, kw: dict) -> Mode:
+def _onnx_mode(model: TransVisDrone, cfg: BenchConfig, workdir: str, kw: dict) -> Mode | None:
+    """The onnxruntime mode, or None where onnxruntime has no provider for the device."""
+    import onnxruntime as ort
+
     from .export import export_onnx
     from .stream_onnx import OnnxStreamBackend
+
+    if cfg.device.startswith("cuda") and "CUDAExecutionProvider" not in ort.get_available_providers():
+        return None
 
     manifest = export_onnx(model, workdir, img_size=cfg.img_size, half=cfg.half, dynamic_batch=cfg.batch > 1)
     engine = StreamingDetector(OnnxStreamBackend(manifest, cfg.device, threads=torch.get_num_threads()), **kw)
