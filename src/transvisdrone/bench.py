@@ -2,7 +2,8 @@
 (`bench_modes` lists them).
 
 Modes run round-robin, one repeat of each in turn, so load changes on a shared machine hit all
-alike; each figure is the median over repeats, after warm-up. Latency is the mean time from a
+alike; each figure (throughput, CPU time, each stage of the time split) is the median over
+repeats, after warm-up. Latency is the mean time from a
 frame's arrival to its detections when frames arrive as fast as the mode processes them. The
 process CPU time per frame (all threads) is reported too: on a machine shared with other work it
 varies less than wall time.
@@ -43,12 +44,13 @@ def _gflops(mode: Mode, frame: np.ndarray, batch: int) -> float | None:
     return round(flops / 1e9 / mode.frames_per_result / batch, 3) if flops else None
 
 
-def _summary(mode: Mode, cfg: BenchConfig, frames_timed: int) -> dict[str, object]:
+def _summary(mode: Mode, cfg: BenchConfig) -> dict[str, object]:
     per_repeat = [cfg.batch * cfg.frames / s for s in mode.times]
     fps = statistics.median(per_repeat)
     result_s = mode.frames_per_result * cfg.batch / fps  # compute time of one step that yields results
     wait = (mode.frames_per_result - 1) / 2 * result_s / mode.frames_per_result  # mean wait for the clip to fill
-    split = {k: round(1e3 * v / (frames_timed * cfg.batch), 3) for k, v in mode.timings.items()}
+    split = {k: round(1e3 * statistics.median(r[k] for r in mode.splits) / (cfg.frames * cfg.batch), 3)
+             for k in mode.timings}
     cpu_ms = 1e3 * statistics.median(mode.cpu_times) / (cfg.batch * cfg.frames)
     return {"fps": round(fps, 3), "latency_ms": round(1e3 * (result_s + wait), 2),
             "split_ms_per_frame": split, "fps_per_repeat": [round(v, 3) for v in per_repeat],
@@ -83,14 +85,15 @@ def _run(cfg: BenchConfig, log: Callable[[str], None]) -> dict[str, object]:
             mode.timings.update(dict.fromkeys(mode.timings, 0.0))
         for r in range(cfg.repeats):
             for mode in modes:
-                start, cpu = time.perf_counter(), time.process_time()
+                before, start, cpu = dict(mode.timings), time.perf_counter(), time.process_time()
                 for i in range(cfg.frames):
                     mode.step(frames[i % len(frames)])
                 mode.times.append(time.perf_counter() - start)
                 mode.cpu_times.append(time.process_time() - cpu)
+                mode.splits.append({k: v - before[k] for k, v in mode.timings.items()})
             log(f"repeat {r + 1}/{cfg.repeats}: " + ", ".join(f"{m.name} {cfg.batch * cfg.frames / m.times[-1]:.2f}"
                                                              for m in modes) + " fps")
-    report = {name: {**_summary(m, cfg, cfg.frames * cfg.repeats), "gflops_per_frame": gflops[name]}
+    report = {name: {**_summary(m, cfg), "gflops_per_frame": gflops[name]}
               for name, m in ((m.name, m) for m in modes)}
     return {"config": {k: v for k, v in cfg.__dict__.items()}, "modes": report, "ratios": _ratios(report),
             "skipped": skipped, "device": _device_name(cfg.device), "torch": torch.__version__,

@@ -84,6 +84,7 @@ class Mode:
     frames_per_result: int = 1
     times: list[float] = field(default_factory=list)
     cpu_times: list[float] = field(default_factory=list)
+    splits: list[dict[str, float]] = field(default_factory=list)  # seconds per stage, per repeat
 
 
 class _Stages:
