@@ -12,7 +12,7 @@ import time
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import torch
@@ -23,6 +23,10 @@ from .errors import DataError
 from .models import TransVisDrone
 from .postprocess import Detections, postprocess
 from .stream_cache import ExactLevelCache, LayerLevelCache
+
+if TYPE_CHECKING:
+    from .sources import SourceFrame
+    from .track import ByteTracker
 
 STAGES = ("preprocess", "backbone_neck", "temporal", "head", "nms")
 
@@ -208,7 +212,8 @@ class FrameResult:
     image: np.ndarray
 
 
-def stream_frames(engine: StreamingDetector, source: Iterable[Any], tracker: Any = None) -> Iterator[FrameResult]:
+def stream_frames(engine: StreamingDetector, source: Iterable[SourceFrame],
+                  tracker: ByteTracker | None = None) -> Iterator[FrameResult]:
     """Run a single-stream engine over a source of `sources.SourceFrame`s, optionally tracking.
 
     Args:
