@@ -42,7 +42,20 @@ def test_errors_exit_2_with_one_line(tmp_path, capsys):
     assert main([]) == 2
 
 
-def test_demo_runs_and_reports(capsys):
-    assert main(["demo", "--frames", "2", "--img", "64", "--length", "3"]) == 0
+def test_demo_scores_the_shipped_detector_on_a_generated_clip(tmp_path, capsys):
+    assert main(["demo", "--frames", "8", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "frames/s" in out and "detections per frame" in out
+    assert "frames/s" in out and "AP50" in out
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["frames"] == 8 and summary["targets"] > 0 and 0.0 <= summary["ap50"] <= 1.0
+    assert (tmp_path / "generated.mp4").stat().st_size > 0
+    assert len((tmp_path / "generated.jsonl").read_text().splitlines()) == 8
+
+
+def test_shipped_weights_are_the_default():
+    from transvisdrone.api import Detector
+    from transvisdrone.weights import read_metadata, shipped_weights
+
+    detector = Detector.from_weights()
+    assert detector.cfg.num_frames == 3 and detector.cfg.names == ["drone"]
+    assert "synthetic" in read_metadata(shipped_weights())["trained_on"]

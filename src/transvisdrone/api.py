@@ -14,7 +14,7 @@ from .data.clips import clip_indices
 from .data.letterbox import Letterbox, apply_letterbox, letterbox_params
 from .models import TransVisDrone, build_model
 from .postprocess import Detections, postprocess
-from .weights import model_from_weights, save_weights
+from .weights import model_from_weights, save_weights, shipped_weights
 
 if TYPE_CHECKING:
     from .stream import FrameResult
@@ -49,9 +49,10 @@ class Detector:
         return cls(build_model(cfg), device)
 
     @classmethod
-    def from_weights(cls, path: str | Path, device: str | torch.device = "cpu") -> Detector:
-        """Load a safetensors weights file written by this package (its config travels inside)."""
-        return cls(model_from_weights(path), device)
+    def from_weights(cls, path: str | Path | None = None, device: str | torch.device = "cpu") -> Detector:
+        """Load a safetensors weights file written by this package (its config travels inside);
+        with no path, the weights shipped with the package (`weights.shipped_weights`)."""
+        return cls(model_from_weights(path or shipped_weights()), device)
 
     def save(self, path: str | Path) -> None:
         """Write the weights and config to a safetensors file."""

@@ -20,6 +20,16 @@ from .models import TransVisDrone, build_model
 FORMAT_NAME = "transvisdrone-weights"
 FORMAT_VERSION = "1"
 
+#: The weights shipped inside the package (see the README: what they were trained on).
+SHIPPED_WEIGHTS = Path(__file__).parent / "assets" / "transvisdrone-n-t3-synthetic.safetensors"
+
+
+def shipped_weights() -> Path:
+    """Path of the weights shipped with the package, with a clear error if this install lacks them."""
+    if not SHIPPED_WEIGHTS.is_file():
+        raise WeightsError(f"{SHIPPED_WEIGHTS}: the shipped weights are missing from this install; pass a weights file")
+    return SHIPPED_WEIGHTS
+
 
 def atomic_write(path: str | Path, write: Callable[[str], None]) -> None:
     """Call `write(tmp_path)` then rename the temp file onto `path`, so a crash never leaves half a file."""
@@ -29,6 +39,9 @@ def atomic_write(path: str | Path, write: Callable[[str], None]) -> None:
     os.close(fd)
     try:
         write(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual permissions
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

@@ -1,51 +1,79 @@
-"""`transvisdrone demo`: run the detector on a generated aerial clip and report what it did."""
+"""`transvisdrone demo`: the shipped detector, streaming over a generated aerial clip (scored against its
+known boxes) or over your video, writing an annotated mp4, the detections and a summary."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
+from pathlib import Path
 
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
-    p = subparsers.add_parser(name, help="detect on a generated clip with a freshly built model")
-    p.add_argument("--model", default="n", help="scale (default n)")
-    p.add_argument("--frames", type=int, default=5, help="clip length T (default 5)")
-    p.add_argument("--img", type=int, default=320, help="input size (default 320)")
-    p.add_argument("--length", type=int, default=12, help="frames in the generated clip (default 12)")
+    p = subparsers.add_parser(name, help="run the shipped detector on a generated clip (or --source VIDEO)")
+    p.add_argument("--source", help="a video file, frame folder or camera index (default: a generated clip)")
+    p.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
+    p.add_argument("--weights", help="weights file (default: the weights shipped with the package)")
+    p.add_argument("--img", type=int, help="input size (default: the size the weights were trained at)")
+    p.add_argument("--conf", type=float, default=0.25, help="score threshold (default 0.25)")
+    p.add_argument("--frames", type=int, default=90, help="length of the generated clip (default 90)")
+    p.add_argument("--seed", type=int, default=2026, help="seed of the generated clip")
+    p.add_argument("--device", default="cpu")
     p.set_defaults(func=run)
 
 
-def moving_dot_clip(length: int, height: int = 256, width: int = 320):
-    """A sky-blue gradient with a dark 6 px 'drone' moving diagonally; BGR uint8 frames."""
-    import numpy as np
+def generated_clip(frames: int, seed: int):
+    """A synthetic aerial clip (easy difficulty, 320x256): (BGR frames, per-frame drone boxes xyxy px)."""
+    from ..data.synthetic import SynthConfig, SyntheticVideo
 
-    sky = np.linspace(200, 140, height, dtype=np.float32)[:, None, None] * np.array([1.0, 0.85, 0.6])
-    frames = []
-    for i in range(length):
-        frame = np.broadcast_to(sky, (height, width, 3)).astype(np.uint8).copy()
-        x, y = 40 + 15 * i, 60 + 8 * i
-        frame[y:y + 6, x:x + 6] = 40
-        frames.append(frame)
-    return frames
+    video = SyntheticVideo(SynthConfig(videos=1, frames=frames, size=(320, 256), seed=seed, difficulty="easy"), 0)
+    rendered = [video.render(t) for t in range(frames)]
+    return [image for image, _ in rendered], [boxes for _, boxes in rendered]
 
 
 def run(args: argparse.Namespace) -> int:
-    import torch
-
     from ..api import Detector
-    from ..config import ModelConfig
-    from ..model_info import count_parameters
+    from ..metrics import FramePredictions, FrameTruth, evaluate
+    from ..outputs import AnnotatedVideo, open_writer
+    from ..weights import read_metadata, shipped_weights
 
-    torch.manual_seed(0)
-    detector = Detector.from_config(ModelConfig.preset(args.model, num_frames=args.frames))
-    frames = moving_dot_clip(args.length)
-    start = time.perf_counter()
-    results = detector.predict(frames, img_size=args.img, conf=0.25)
+    weights = args.weights or shipped_weights()
+    detector = Detector.from_weights(weights, args.device)
+    img = args.img or int(read_metadata(weights).get("img_size", 640))
+    truth_boxes = None
+    if args.source is None:
+        source, truth_boxes = generated_clip(args.frames, args.seed)
+    else:
+        source = int(args.source) if args.source.isdigit() else args.source
+    out = Path(args.out)
+    name = "generated" if args.source is None else Path(str(args.source)).stem or "source"
+    video = AnnotatedVideo(out / f"{name}.mp4", 30.0, detector.cfg.names)
+    writer = open_writer("jsonl", out, name, detector.cfg.names)
+    predictions, start, count = [], time.perf_counter(), 0
+    try:
+        for result in detector.stream(source, img_size=img, conf=args.conf, track=True):
+            video.write(result)
+            writer.write(result)
+            det = result.detections
+            predictions.append(FramePredictions(name, result.index, det.boxes_xyxy, det.scores, det.classes))
+            count += 1
+    finally:
+        video.close()
+        writer.close()
     elapsed = time.perf_counter() - start
-    print(f"built TransVisDrone-{args.model} with T={args.frames} ({count_parameters(detector.model):,} "
-          f"parameters, untrained: no weights given)")
-    print(f"ran streaming-style inference on a generated {len(frames)}-frame {frames[0].shape[1]}x"
-          f"{frames[0].shape[0]} clip at {args.img} px: {len(frames) / elapsed:.1f} frames/s on "
-          f"{detector.device}")
-    print(f"detections per frame at conf 0.25: {[len(r) for r in results]}")
+    summary = {"weights": str(weights), "source": args.source or "generated clip", "frames": count,
+               "fps": round(count / max(elapsed, 1e-9), 2), "img_size": img, "conf": args.conf,
+               "detections": sum(len(p.scores) for p in predictions), "video": str(video.path)}
+    if truth_boxes is not None:
+        truths = [FrameTruth(name, i, b, [0] * len(b)) for i, b in enumerate(truth_boxes)]
+        metrics = evaluate(truths, predictions)
+        summary.update({"ap50": metrics.ap50, "precision": metrics.precision, "recall": metrics.recall,
+                        "targets": metrics.targets})
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    print(f"TransVisDrone-{detector.cfg.scale} T={detector.cfg.num_frames} ({weights}) streaming at {img} px on "
+          f"{detector.device}: {count} frames, {summary['fps']} frames/s, {summary['detections']} detections")
+    if truth_boxes is not None:
+        print(f"scored against the clip's {summary['targets']} known drone boxes (conf >= {args.conf}): AP50 "
+              f"{summary['ap50']:.3f}, precision {summary['precision']:.3f}, recall {summary['recall']:.3f}")
+    print(f"wrote {video.path}, {out / (name + '.jsonl')}, {out / 'summary.json'}")
     return 0
