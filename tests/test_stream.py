@@ -80,18 +80,28 @@ def test_streaming_equals_clip_model_with_reduced_temporal_width():
                      clip_reference(model, frames)) < 1e-4
 
 
+def confident_model(num_frames: int) -> torch.nn.Module:
+    """A tiny fresh model with its head scaled: a few detections per frame, scores far apart (no
+    near-ties for NMS to break differently)."""
+    torch.manual_seed(0)
+    model = build_model(ModelConfig.preset("n", num_frames=num_frames, width_multiple=0.125)).eval()
+    with torch.no_grad():
+        for conv in model.head.m:
+            conv.weight.mul_(30)
+    return model
+
+
 def test_streaming_detections_equal_detector_predict():
-    model = sharp_model(3)
+    model = confident_model(3)
     frames = random_frames(7)
-    expected = Detector(model).predict(frames, img_size=128, conf=0.05)
-    got = StreamingDetector.from_model(model, img_size=128, conf=0.05).predict(frames)
+    expected = Detector(model).predict(frames, img_size=128, conf=0.25)
+    got = StreamingDetector.from_model(model, img_size=128, conf=0.25).predict(frames)
     assert [len(d) for d in got] == [len(d) for d in expected] and sum(len(d) for d in got) > 0
     for g, e in zip(got, expected, strict=True):
-        # near-equal scores may come in either order: compare in a fixed order
-        g_order, e_order = (np.lexsort((d.boxes_xyxy[:, 1].round(1), d.boxes_xyxy[:, 0].round(1), -d.scores.round(4)))
-                            for d in (g, e))
-        np.testing.assert_allclose(g.boxes_xyxy[g_order], e.boxes_xyxy[e_order], atol=1e-2)
-        np.testing.assert_allclose(g.scores[g_order], e.scores[e_order], atol=1e-4)
+        # equal scores may come in either order: every box has a twin on the other side
+        distance = np.abs(g.boxes_xyxy[:, None] - e.boxes_xyxy[None]).max(axis=2)  # D,D
+        assert distance.min(axis=1).max() < 1e-2 and distance.min(axis=0).max() < 1e-2
+        np.testing.assert_allclose(np.sort(g.scores), np.sort(e.scores), atol=1e-4)
 
 
 def test_clip_stride_uses_every_second_frame():
@@ -116,14 +126,14 @@ def test_several_streams_batched_equal_one_at_a_time():
 
 
 def test_resetting_one_stream_restarts_only_that_stream():
-    model = sharp_model(3)
+    model = confident_model(3)
     a, b = random_frames(6, seed=3), random_frames(6, seed=4)
-    engine = StreamingDetector.from_model(model, num_streams=2, img_size=128, conf=0.05)
+    engine = StreamingDetector.from_model(model, num_streams=2, img_size=128, conf=0.25)
     for fa, fb in zip(a[:3], b[:3], strict=True):
         engine.update([fa, fb])
     engine.reset(1)
     results = [engine.update([fa, fb]) for fa, fb in zip(a[3:], b[3:], strict=True)]
-    single = StreamingDetector.from_model(model, img_size=128, conf=0.05, square=True)
+    single = StreamingDetector.from_model(model, img_size=128, conf=0.25, square=True)
     fresh_b, whole_a = single.predict(b[3:]), single.predict(a)[3:]
     for r, eb, ea in zip(results, fresh_b, whole_a, strict=True):
         assert sorted(r[1].scores.round(4).tolist()) == sorted(eb.scores.round(4).tolist())
@@ -198,10 +208,7 @@ def test_ring_keeps_the_last_frames_in_order_and_fills_fresh_streams():
 
 
 def test_detector_stream_yields_results_per_frame_with_tracks():
-    model = sharp_model(3)
-    with torch.no_grad():  # a few confident detections per frame, to start tracks
-        for conv in model.head.m:
-            conv.weight.mul_(30)
+    model = confident_model(3)  # a few confident detections per frame, to start tracks
     frames = random_frames(5)
     detector = Detector(model)
     results = list(detector.stream(frames, img_size=128, conf=0.25))
