@@ -80,11 +80,6 @@ def train_loader(dataset: ClipDataset, cfg: TrainConfig, rank: int, world: int) 
                       collate_fn=collate_clips, drop_last=True, pin_memory=torch.cuda.is_available())
 
 
-def eval_loader(dataset: ClipDataset, cfg: TrainConfig) -> DataLoader:
-    return DataLoader(dataset, batch_size=cfg.batch, shuffle=False, num_workers=cfg.workers,
-                      collate_fn=collate_clips)
-
-
 def freeze_norm_layers(model: torch.nn.Module) -> None:
     """BatchNorm in eval mode with frozen affine parameters (see `TrainConfig.freeze_norm`)."""
     for m in model.modules():

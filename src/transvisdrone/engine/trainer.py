@@ -27,7 +27,7 @@ from . import run_log
 from .checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from .distributed import DistInfo, mean_over_processes
 from .optim import ModelEMA, learning_rate, parameter_groups
-from .setup import build_datasets, eval_loader, freeze_norm_layers, initial_model, train_loader
+from .setup import build_datasets, freeze_norm_layers, initial_model, train_loader
 from .train_config import TrainConfig
 from .validate import validate
 
@@ -81,7 +81,7 @@ class Trainer:
             self.net = DistributedDataParallel(self.net, device_ids=[self.device.index] if self.device.index
                                                is not None else None)
         self.loader = train_loader(self.train_set, cfg, dist.rank, self.world)
-        self.val_loader = eval_loader(self.val_set, cfg) if self.val_set is not None and self.log else None
+        self.validating = self.val_set is not None and self.log
         self.steps_per_epoch = len(self.loader)
         self.warmup = max(round(cfg.warmup_epochs * self.steps_per_epoch), cfg.warmup_min_iters)
 
@@ -235,15 +235,16 @@ class Trainer:
         """Validate, log the row, write `last.ckpt` and, on a new best AP50, `best.safetensors`."""
         final = self.ema.module if self.ema is not None else self.model
         last = epoch + 1 == self.cfg.epochs
-        if self.val_loader is not None and ((epoch + 1) % self.cfg.val_every == 0 or last):
-            metrics = validate(final, self.val_loader, self.device)
+        if self.validating and ((epoch + 1) % self.cfg.val_every == 0 or last):
+            metrics = validate(final, self.val_set.videos, self.device, self.cfg.data.img_size,
+                               self.cfg.data.eval_every)
             row.update({"val/ap50": metrics.ap50, "val/precision": metrics.precision, "val/recall": metrics.recall,
                         "val/f1": metrics.f1})
             print(f"epoch {epoch + 1}: val AP50 {metrics.ap50:.4f}  P {metrics.precision:.3f}  "
                   f"R {metrics.recall:.3f}")
         ap = row.get("val/ap50")
         ap = -1.0 if ap is None or math.isnan(ap) else ap
-        if ap > self.best_ap or (self.val_loader is None):
+        if ap > self.best_ap or not self.validating:
             self.best_ap = max(ap, self.best_ap)
             save_weights(final, self.out / "best.safetensors",
                          metadata={"epoch": str(epoch + 1), "img_size": str(self.cfg.data.img_size)})
