@@ -97,3 +97,17 @@ def test_ctrl_c_inside_an_epoch_saves_and_resume_continues_exactly(synth_yaml, t
     b = load_checkpoint(tmp_path / "split" / "last.ckpt")["model"]
     for key in a:
         torch.testing.assert_close(a[key], b[key], rtol=1e-5, atol=1e-6, msg=key)
+
+
+def test_time_limit_replans_the_epochs_to_the_budget(synth_yaml, tmp_path, capsys):
+    out = tmp_path / "timed"
+    train(synth_yaml, out, epochs=50, time_limit_h=1e-9)  # no second epoch fits
+    rows = list(csv.DictReader((out / "results.csv").open()))
+    assert len(rows) == 1 and rows[0]["val/ap50"] != ""  # the one epoch was the last: validated and saved
+    state = load_checkpoint(out / "last.ckpt")
+    assert state["train_config"]["epochs"] == 1 and state["train_seconds"] > 0
+    assert "1 epochs fit (was 50)" in capsys.readouterr().out
+    roomy = load_train_config(None, {**TINY, "epochs": 2, "time_limit_h": 10.0})
+    trainer = Trainer(roomy, synth_yaml, tmp_path / "roomy", CPU)
+    trainer._fit_time_limit(0, 60.0)  # one epoch a minute: 600 fit in ten hours
+    assert trainer.cfg.epochs == 600

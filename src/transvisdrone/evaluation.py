@@ -83,11 +83,13 @@ def scored_frames(video: Video, every: int = 1) -> list[int]:
 
 
 def _read(video: Video, index: int) -> np.ndarray:
-    """Frame `index` of `video`, checked against the video's frame size."""
+    """Frame `index` of `video`, checked against the size its reader declares (the letterbox
+    resizes it, so a frame from a shrunk cache works as well as the source frame)."""
     frame = video.frame(index)
-    if frame.shape[:2] != tuple(video.frame_size):
+    expected = tuple(getattr(video.reader, "stored_size", video.frame_size))
+    if frame.shape[:2] != expected:
         raise DataError(f"video {video.name!r} frame {index}: size {frame.shape[:2]},"
-                        f" expected {video.frame_size}")
+                        f" expected {expected}")
     return frame
 
 

@@ -14,6 +14,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--frames", type=int, help="clip length T (default 5)")
     p.add_argument("--img", type=int, help="square input size, multiple of 32 (default 640)")
     p.add_argument("--epochs", type=int, help="epochs (default 80)")
+    p.add_argument("--time", type=float, dest="time_limit_h", metavar="HOURS",
+                   help="wall-clock budget: epochs are re-planned to fit it (overrides --epochs)")
     p.add_argument("--batch", type=int, help="clips per step on each process (default 4)")
     p.add_argument("--weights", help="initial weights: transvisdrone .safetensors or YOLOv5 .pt")
     p.add_argument("--config", help="YAML of TrainConfig fields (nested model/data/loss sections)")
@@ -29,7 +31,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
 def overrides(args: argparse.Namespace) -> dict[str, Any]:
     """Command-line values that were given, as nested TrainConfig keys."""
     out: dict[str, Any] = {}
-    for key in ("epochs", "batch", "weights", "workers", "seed"):
+    for key in ("epochs", "time_limit_h", "batch", "weights", "workers", "seed"):
         if getattr(args, key) is not None:
             out[key] = getattr(args, key)
     if args.model is not None:

@@ -50,10 +50,15 @@ class Clip:
 
 
 def read_clip(video: Video, indices: list[int]) -> Clip:
-    """Frames and boxes of `indices` from `video`, reading a repeated index only once."""
+    """Frames and boxes of `indices` from `video`, reading a repeated index only once. Boxes are in
+    the pixels of the frames as read (scaled down from the labels' pixels for a shrunk cache)."""
     frames = {i: video.frame(i) for i in dict.fromkeys(indices)}
     labels = [video.boxes(i) for i in indices]
-    return Clip([frames[i] for i in indices], [b for b, _ in labels], [c for _, c in labels])
+    boxes = [b for b, _ in labels]
+    stored_w, source_w = frames[indices[0]].shape[1], video.frame_size[1]
+    if stored_w != source_w:
+        boxes = [(b * (stored_w / source_w)).astype(np.float32) for b in boxes]
+    return Clip([frames[i] for i in indices], boxes, [c for _, c in labels])
 
 
 @dataclass(frozen=True)

@@ -111,6 +111,8 @@ class DataConfig:
             positive and background frames (without replacement); None uses them all. Keeps
             epochs short on long videos, where neighbouring frames are near duplicates.
         cache_dir: Folder for decoded-frame caches of video files; None decodes on the fly.
+        cache_max_side: If set, cached frames are stored shrunk to this longer side (at least
+            `img_size`): a cache at training resolution, a fraction of a full-size one on disk.
         on_error: "raise" stops at the first bad video or box; "skip" drops it with a warning count.
         seed: Base seed of all sampling and augmentation draws.
         augment: Augmentation strengths.
@@ -124,6 +126,7 @@ class DataConfig:
     unlabelled_fraction: float = 0.0
     epoch_size: int | None = None
     cache_dir: str | None = field(default_factory=default_cache_dir)
+    cache_max_side: int | None = None
     on_error: str = "raise"
     seed: int = 0
     augment: AugmentConfig = field(default_factory=AugmentConfig)
@@ -146,6 +149,8 @@ class DataConfig:
             raise ConfigError(
                 f"negative_fraction and unlabelled_fraction must be >= 0 and sum to < 1, got {shares}"
             )
+        if self.cache_max_side is not None and self.cache_max_side < self.img_size:
+            raise ConfigError(f"cache_max_side ({self.cache_max_side}) must be at least img_size ({self.img_size})")
         if self.on_error not in ON_ERROR:
             raise ConfigError(f"on_error must be one of {', '.join(ON_ERROR)}, got {self.on_error!r}")
 

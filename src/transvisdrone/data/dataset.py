@@ -171,9 +171,10 @@ class ClipDataset(Dataset):
         size, aug = self.cfg.img_size, self.cfg.augment
         video = self.videos[v]
         clip, indices, labelled = self._read(v, frame, rng)
-        box = letterbox_params(video.frame_size, size)
+        box = letterbox_params(video.frame_size, size)  # recorded: maps input pixels to the labels' pixels
+        read_box = letterbox_params(clip.frames[0].shape[:2], size)  # the same geometry, from the frames as read
         if rng is None:
-            return _to_sample(letterbox_clip(clip, box), video.name, indices, box, labelled)
+            return _to_sample(letterbox_clip(clip, read_box), video.name, indices, box, labelled)
         if rng.random() < aug.mosaic:
             partners = [
                 self._read(*(int(x) for x in self.items[j]), rng) for j in rng.integers(0, len(self.items), 3)
@@ -185,7 +186,7 @@ class ClipDataset(Dataset):
             clip = mosaic_clip([clip] + [p[0] for p in partners], centres, size)
             labelled = [all(flags) for flags in zip(labelled, *(p[2] for p in partners), strict=True)]
         else:
-            clip = letterbox_clip(clip, box)
+            clip = letterbox_clip(clip, read_box)
         clip, _ = augment_clip(clip, aug, size, rng)
         return _to_sample(clip, video.name, indices, box, labelled)
 
@@ -224,7 +225,7 @@ def build_dataset(data_yaml: str | Path, split: str, cfg: DataConfig, train: boo
     when `cfg.on_error == "skip"`)."""
     spec = load_dataset_spec(data_yaml)
     issues = Issues(cfg.on_error)
-    videos = load_split(spec, split, cfg.cache_dir, issues)
+    videos = load_split(spec, split, cfg.cache_dir, issues, cfg.cache_max_side)
     issues.warn()
     if not videos:
         raise DataError(f"{data_yaml}: split {split!r} has no usable video")

@@ -52,12 +52,18 @@ def _to_bgr(frame: np.ndarray) -> np.ndarray:
 class VideoFileReader:
     """A video file. With `cache_dir` frames come from the decoded-frame cache (built on first use);
     without it they are decoded forward on demand, keeping the most recent frames in memory, which
-    serves sequential walks (evaluation, streaming) well and random access poorly."""
+    serves sequential walks (evaluation, streaming) well and random access poorly.
 
-    def __init__(self, path: str | Path, cache_dir: str | Path | None = None, recent: int = 64) -> None:
+    With `cache_max_side` the cache holds frames shrunk to that longer side: `frame()` then returns
+    frames smaller than `frame_size`, which stays the source's size (the pixel space of the labels).
+    """
+
+    def __init__(self, path: str | Path, cache_dir: str | Path | None = None, recent: int = 64,
+                 cache_max_side: int | None = None) -> None:
         self.path = Path(path)
         self.name = self.path.stem
         self.cache_dir = None if cache_dir is None else Path(cache_dir)
+        self.cache_max_side = cache_max_side
         self.recent = recent
         self._meta: CacheMeta | None = None
         self._frames_file: Path | None = None
@@ -74,7 +80,7 @@ class VideoFileReader:
     def _info(self) -> CacheMeta:
         if self._meta is None:
             if self.cache_dir is not None:
-                self._meta, self._frames_file = ensure_cache(self.path, self.cache_dir)
+                self._meta, self._frames_file = ensure_cache(self.path, self.cache_dir, self.cache_max_side)
             else:
                 self._meta = self._scan()
         return self._meta
@@ -91,9 +97,8 @@ class VideoFileReader:
             count += 1
         cap.release()
         stat = self.path.stat()
-        return CacheMeta(
-            str(self.path), stat.st_size, stat.st_mtime_ns, count, first.shape[0], first.shape[1], 3, fps
-        )
+        h, w = first.shape[:2]
+        return CacheMeta(str(self.path), stat.st_size, stat.st_mtime_ns, count, h, w, 3, fps, h, w)
 
     @property
     def num_frames(self) -> int:
@@ -108,8 +113,14 @@ class VideoFileReader:
     def fps(self) -> float:
         return self._info().fps
 
+    @property
+    def stored_size(self) -> tuple[int, int]:
+        """(height, width) of the frames `frame()` returns (smaller than `frame_size` with `cache_max_side`)."""
+        meta = self._info()
+        return meta.stored_height, meta.stored_width
+
     def frame(self, index: int) -> np.ndarray:
-        """Frame `index` as Array[H, W, 3] uint8 BGR."""
+        """Frame `index` as Array[H, W, 3] uint8 BGR, of `stored_size`."""
         meta = self._info()
         _check_index(str(self.path), index, meta.num_frames)
         if self._frames_file is not None:

@@ -46,12 +46,14 @@ def _missing(label_path: Path, spec: DatasetSpec) -> DataError:
     )
 
 
-def _dogfight(spec: DatasetSpec, entry: SplitEntry, cache_dir: str | None) -> Iterator[Any]:
+def _dogfight(spec: DatasetSpec, entry: SplitEntry, cache_dir: str | None,
+              cache_max_side: int | None) -> Iterator[Any]:
     for path in _glob(spec, entry, lambda p: p.is_dir() or p.suffix.lower() in VIDEO_SUFFIXES):
 
         def build(path: Path = path) -> Video:
             reader = (
-                VideoFileReader(path, cache_dir) if path.is_file() else ImageSequenceReader.from_folder(path)
+                VideoFileReader(path, cache_dir, cache_max_side=cache_max_side) if path.is_file()
+                else ImageSequenceReader.from_folder(path)
             )
             label_path = dogfight_label_path(path)
             if entry.unlabelled:
@@ -149,9 +151,10 @@ def _mot(spec: DatasetSpec, entry: SplitEntry) -> Iterator[Any]:
         yield build
 
 
-def _builders(spec: DatasetSpec, entry: SplitEntry, cache_dir: str | None) -> Iterator[Any]:
+def _builders(spec: DatasetSpec, entry: SplitEntry, cache_dir: str | None,
+              cache_max_side: int | None) -> Iterator[Any]:
     if spec.format == "dogfight":
-        return _dogfight(spec, entry, cache_dir)
+        return _dogfight(spec, entry, cache_dir, cache_max_side)
     if spec.format == "yolo":
         return _yolo(spec, entry)
     if spec.format == "aot":
@@ -160,7 +163,8 @@ def _builders(spec: DatasetSpec, entry: SplitEntry, cache_dir: str | None) -> It
 
 
 def load_split(
-    spec: DatasetSpec, split: str, cache_dir: str | None = None, issues: Issues | None = None
+    spec: DatasetSpec, split: str, cache_dir: str | None = None, issues: Issues | None = None,
+    cache_max_side: int | None = None,
 ) -> list[Video]:
     """Open every video of `split`, validating its labels against the frames (which, for video
     files with a `cache_dir`, builds the decoded-frame cache).
@@ -169,6 +173,7 @@ def load_split(
         spec: The parsed data YAML.
         split: `train`, `val` or `test`.
         cache_dir: Decoded-frame cache folder for video files; None decodes on the fly.
+        cache_max_side: Shrink cached frames to this longer side (see `VideoFileReader`).
         issues: Raises at the first bad video or box (default), or skips and counts it.
 
     Raises:
@@ -180,7 +185,7 @@ def load_split(
     issues = Issues() if issues is None else issues
     videos: list[Video] = []
     for entry in spec.splits[split]:
-        for build in _builders(spec, entry, cache_dir):
+        for build in _builders(spec, entry, cache_dir, cache_max_side):
             try:
                 video = build()
                 validate_labels(video.labels, video.num_frames, video.frame_size, len(spec.names), issues)

@@ -21,6 +21,9 @@ class TrainConfig:
 
     Attributes:
         epochs: Training epochs. batch: Clips per optimizer micro-step on each process.
+        time_limit_h: Wall-clock budget in hours (Ultralytics' `time`), or None. After every epoch the
+            run re-plans `epochs` to what fits the budget at the pace so far (the cosine schedule
+            follows the new count) and ends, validating and saving, once the next epoch would not fit.
         nominal_batch: Gradients are accumulated to about this many clips per optimizer step,
             and weight decay is scaled to it (YOLOv5's `nbs`).
         lr0, lrf: Initial learning rate and final factor of the cosine schedule.
@@ -38,6 +41,7 @@ class TrainConfig:
     """
 
     epochs: int = 80
+    time_limit_h: float | None = None
     batch: int = 4
     nominal_batch: int = 64
     lr0: float = 3e-4
@@ -69,6 +73,8 @@ class TrainConfig:
         self.betas = tuple(self.betas)
         if self.epochs < 1 or self.batch < 1:
             raise ConfigError(f"epochs and batch must be >= 1, got {self.epochs}, {self.batch}")
+        if self.time_limit_h is not None and self.time_limit_h <= 0:
+            raise ConfigError(f"time_limit_h must be > 0 hours or null, got {self.time_limit_h}")
         if self.data.num_frames != self.model.num_frames:
             raise ConfigError(f"data.num_frames ({self.data.num_frames}) must equal model.num_frames "
                               f"({self.model.num_frames}): a clip of another length would be regrouped silently")

@@ -69,6 +69,7 @@ class Trainer:
                              cfg.data.img_size, cfg.loss, mean_over_processes if self.world > 1 else None)
         self.loss.to(self.device)
         self.start_epoch, self.first_batch, self.best_ap = 0, 0, -1.0
+        self.train_seconds = 0.0  # wall time of the finished epochs, for `time_limit_h`
         self.resume_point: dict | None = None
         self.stop_requested = False
         self.pending_rng: dict | None = None
@@ -92,6 +93,7 @@ class Trainer:
         if self.ema is not None:
             self.ema.load_state_dict(state["ema"])
         self.start_epoch, self.best_ap = state["epoch"] + 1, state["best_ap"]
+        self.train_seconds = state.get("train_seconds", 0.0)
         set_rng_state(state["rng"])
         partial = state.get("partial")
         if partial:  # stopped inside an epoch: continue after its last optimizer step
@@ -108,11 +110,18 @@ class Trainer:
         writer = self._tensorboard()
         previous_handler = self._catch_ctrl_c()
         try:
-            for epoch in range(self.start_epoch, min(self.cfg.epochs, stop_after or self.cfg.epochs)):
+            epoch = self.start_epoch
+            while epoch < min(self.cfg.epochs, stop_after or self.cfg.epochs):
+                started = time.time()
                 row = self.train_epoch(epoch, self.first_batch)
                 self.first_batch = 0
+                self.train_seconds += time.time() - started
+                self._fit_time_limit(epoch, self.train_seconds)
+                started = time.time()
                 if self.log:
                     self.end_epoch(epoch, row, writer)
+                self.train_seconds += time.time() - started  # validation counts against the budget too
+                epoch += 1
         except KeyboardInterrupt:
             if self.log and self.resume_point is not None:
                 point = self.resume_point
@@ -126,6 +135,21 @@ class Trainer:
         if self.log and (stop_after is None or stop_after >= self.cfg.epochs):
             run_log.plot_results(self.out / "results.csv", self.out / "results.png")
         return self.out / "best.safetensors"
+
+    def _fit_time_limit(self, epoch: int, elapsed: float) -> None:
+        """With `time_limit_h`, set `cfg.epochs` to the epochs that fit the budget at the pace of the
+        `epoch + 1` epochs done in `elapsed` seconds (at least `epoch + 1`: this one ends the run)."""
+        if self.cfg.time_limit_h is None:
+            return
+        if self.world > 1:  # every process must plan the same count
+            shared = torch.tensor([elapsed], device=self.device)
+            torch.distributed.all_reduce(shared, op=torch.distributed.ReduceOp.MAX)
+            elapsed = float(shared.item())
+        fits = int(self.cfg.time_limit_h * 3600 / (elapsed / (epoch + 1)))
+        planned = max(epoch + 1, fits)
+        if planned != self.cfg.epochs and self.log:
+            print(f"time limit {self.cfg.time_limit_h:g} h: {planned} epochs fit (was {self.cfg.epochs})")
+        self.cfg.epochs = planned
 
     def _catch_ctrl_c(self):
         """First Ctrl-C: stop after the current batch, keeping the state of the last optimizer step;
@@ -259,4 +283,5 @@ class Trainer:
         return {"epoch": epoch, "best_ap": self.best_ap, "model": self.model.state_dict(),
                 "model_config": self.model.cfg.to_json(), "optimizer": self.optimizer.state_dict(),
                 "scaler": self.scaler.state_dict(), "ema": self.ema.state_dict() if self.ema else None,
-                "rng": rng_state(), "train_config": self.cfg.to_dict(), "data_yaml": self.data_yaml}
+                "rng": rng_state(), "train_config": self.cfg.to_dict(), "data_yaml": self.data_yaml,
+                "train_seconds": self.train_seconds}
