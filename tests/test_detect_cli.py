@@ -99,6 +99,23 @@ def test_frame_folder_and_max_frames(setup, tmp_path):
     assert names == [f"{i:04d}.png" for i in range(5)]
 
 
+def test_weights_default_to_the_shipped_ones_at_their_trained_size(setup, tmp_path, monkeypatch):
+    from transvisdrone.stream import StreamingDetector
+    from transvisdrone.weights import shipped_weights, trained_img_size
+
+    sizes = []
+    original = StreamingDetector.__init__
+
+    def spy(self, backend, *args, **kwargs):
+        sizes.append(kwargs["img_size"])
+        original(self, backend, *args, **kwargs)
+
+    monkeypatch.setattr(StreamingDetector, "__init__", spy)
+    assert main(["detect", str(setup[1]), "--out", str(tmp_path), "--max-frames", "3", "--no-progress"]) == 0
+    assert sizes == [trained_img_size(shipped_weights())]
+    assert len((tmp_path / "clip.jsonl").read_text().splitlines()) == 3
+
+
 def test_missing_source_and_weights_fail_with_a_message(setup, tmp_path, capsys):
     assert main(["detect", str(tmp_path / "none.mp4"), "--weights", str(setup[0])]) == 2
     assert "none.mp4" in capsys.readouterr().err

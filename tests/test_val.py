@@ -132,11 +132,11 @@ def test_errors_exit_2(case: str, synth_yaml: Path, weights: Path, tmp_path: Pat
         "missing_weights": base + ["--weights", str(tmp_path / "none.safetensors"),
                                    "--data", str(synth_yaml)],
         "missing_split": base + ["--weights", str(weights), "--data", str(synth_yaml), "--split", "holdout"],
-        "no_inputs": base + ["--data", str(synth_yaml)],
+        "no_inputs": base,
         "bad_predictions": base + ["--predictions", str(tmp_path / "none.json")],
     }[case]
     assert main(argv) == 2
     err = capsys.readouterr().err
-    named = {"missing_weights": "none.safetensors", "missing_split": "holdout", "no_inputs": "--weights",
+    named = {"missing_weights": "none.safetensors", "missing_split": "holdout", "no_inputs": "--data",
              "bad_predictions": "none.json"}[case]
     assert "error" in err and named in err

@@ -31,6 +31,16 @@ def shipped_weights() -> Path:
     return SHIPPED_WEIGHTS
 
 
+def weights_or_shipped(path: str | Path | None) -> Path:
+    """`path`, or the shipped weights when it is None (the CLI's `--weights` left out)."""
+    return Path(path) if path is not None else shipped_weights()
+
+
+def trained_img_size(path: str | Path, fallback: int = 640) -> int:
+    """The input size a weights file was trained at (its `img_size` metadata), else `fallback`."""
+    return int(read_metadata(path).get("img_size", fallback))
+
+
 def atomic_write(path: str | Path, write: Callable[[str], None]) -> None:
     """Call `write(tmp_path)` then rename the temp file onto `path`, so a crash never leaves half a file."""
     path = Path(path)

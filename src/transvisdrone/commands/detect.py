@@ -19,9 +19,11 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
                               description="Each frame is scored on its causal clip as it arrives (one backbone pass "
                                           "per frame); writes per-frame detections and optionally an annotated mp4.")
     p.add_argument("source", help="video file, frame folder, glob of frames ('clip/*.png'), camera index or URL")
-    p.add_argument("--weights", required=True,
-                   help="weights (.safetensors); with --backend onnxruntime, an export's .onnx.json or its folder")
-    p.add_argument("--img", type=int, default=640, help="network input size, longer side (default 640)")
+    p.add_argument("--weights",
+                   help="weights (.safetensors; default: the weights shipped with the package); with --backend "
+                        "onnxruntime, an export's .onnx.json or its folder")
+    p.add_argument("--img", type=int,
+                   help="network input size, longer side (default: the size the weights were trained at)")
     p.add_argument("--conf", type=float, default=0.25, help="score threshold (default 0.25)")
     p.add_argument("--iou", type=float, default=0.45, help="NMS IoU threshold (default 0.45)")
     p.add_argument("--out", default="runs/detect", help="output folder (default runs/detect)")
@@ -42,16 +44,22 @@ def _engine(args: argparse.Namespace, conf: float) -> tuple[StreamingDetector, l
     from ..stream import StreamingDetector, TorchStreamBackend
 
     if args.backend == "onnxruntime":
+        from ..errors import ConfigError
         from ..stream_onnx import OnnxStreamBackend
 
+        if args.weights is None:
+            raise ConfigError("--backend onnxruntime needs --weights: an export's .onnx.json or its folder")
         backend = OnnxStreamBackend(args.weights, args.device)
-        names = backend.cfg.names
+        names, img = backend.cfg.names, args.img or 640  # an export's fixed input size overrides it
     else:
         from ..api import Detector
+        from ..weights import trained_img_size, weights_or_shipped
 
-        detector = Detector.from_weights(args.weights, args.device)
+        weights = weights_or_shipped(args.weights)
+        detector = Detector.from_weights(weights, args.device)
         backend, names = TorchStreamBackend(detector.model, cache_layers=args.cache_layers), detector.cfg.names
-    return StreamingDetector(backend, img_size=args.img, conf=conf, iou=args.iou), names
+        img = args.img or trained_img_size(weights)
+    return StreamingDetector(backend, img_size=img, conf=conf, iou=args.iou), names
 
 
 def run(args: argparse.Namespace) -> int:

@@ -10,23 +10,27 @@ from pathlib import Path
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(name, help="export the model to ONNX (clip model + streaming parts), checked with "
                                          "onnxruntime")
-    p.add_argument("--weights", required=True, help="weights file (.safetensors)")
+    p.add_argument("--weights", help="weights file (.safetensors; default: the weights shipped with the package)")
     p.add_argument("--format", choices=("onnx",), default="onnx", help="export format (default onnx)")
-    p.add_argument("--img", type=int, default=640, help="square network input size (default 640)")
+    p.add_argument("--img", type=int, help="square network input size (default: the size the weights were trained at)")
     p.add_argument("--half", action="store_true", help="fp16 graphs (GPU / TensorRT)")
     p.add_argument("--dynamic-batch", action="store_true", help="dynamic batch dimension (several streams)")
     p.add_argument("--opset", type=int, default=17, help="ONNX opset (default 17)")
-    p.add_argument("--out", default=None, help="output folder (default: <weights stem>-onnx beside the weights)")
+    p.add_argument("--out", default=None,
+                   help="output folder (default: <weights stem>-onnx beside the weights; for the shipped weights, "
+                        "in runs/export)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..export import export_onnx
-    from ..weights import model_from_weights
+    from ..weights import model_from_weights, trained_img_size, weights_or_shipped
 
-    weights = Path(args.weights)
-    out = Path(args.out) if args.out else weights.with_name(f"{weights.stem}-onnx")
-    manifest = export_onnx(model_from_weights(weights), out, name=weights.stem, img_size=args.img, half=args.half,
+    weights = weights_or_shipped(args.weights)
+    beside = weights.parent if args.weights is not None else Path("runs/export")  # never inside the package
+    out = Path(args.out) if args.out else beside / f"{weights.stem}-onnx"
+    img = args.img or trained_img_size(weights)
+    manifest = export_onnx(model_from_weights(weights), out, name=weights.stem, img_size=img, half=args.half,
                            dynamic_batch=args.dynamic_batch, opset=args.opset)
     info = json.loads(manifest.read_text())
     for part, file in info["files"].items():

@@ -19,10 +19,12 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(name, help="evaluate a detector on a split (AP, P/R/F1, FPPI, encounters)",
                               description="Run the detector over every video of a split, one causal clip per "
                                           "scored frame, and score it (or re-score a predictions.json).")
-    p.add_argument("--weights", type=Path, help="weights file (.safetensors); not needed with --predictions")
+    p.add_argument("--weights", type=Path,
+                   help="weights file (.safetensors; default: the weights shipped with the package)")
     p.add_argument("--data", type=Path, help="data YAML")
     p.add_argument("--split", default="test", help="split to evaluate (default test)")
-    p.add_argument("--img", type=int, default=640, help="longer side of the network input (default 640)")
+    p.add_argument("--img", type=int,
+                   help="longer side of the network input (default: the size the weights were trained at)")
     p.add_argument("--every", type=int, default=4,
                    help="score every k-th frame of interest (default 4, the Dogfight protocol)")
     p.add_argument("--conf", type=float, default=0.001, help="score threshold before NMS (default 0.001)")
@@ -103,9 +105,12 @@ def _evaluate(args: argparse.Namespace
     from ..data.sources import load_split
     from ..evaluation import EvalSettings, evaluate_videos
     from ..predictions_file import write_predictions_file
+    from ..weights import trained_img_size, weights_or_shipped
 
-    if args.weights is None or args.data is None:
-        raise ConfigError("val needs --weights and --data (or --predictions FILE to re-score)")
+    if args.data is None:
+        raise ConfigError("val needs --data (or --predictions FILE to re-score)")
+    args.weights = weights_or_shipped(args.weights)
+    args.img = args.img or trained_img_size(args.weights)
     if args.every < 1 or args.batch < 1 or args.img < 32:
         raise ConfigError(f"need --every >= 1, --batch >= 1, --img >= 32; got {args.every}, {args.batch},"
                           f" {args.img}")

@@ -1,0 +1,188 @@
+"""The paper's ablations (Tables III, IV, VI) on the real Svanström validation split, with a peer.
+
+Arms (one YAML each under `benchmarks/ablation/`, all TransVisDrone-n from scratch, about 40 frames
+per step, the same wall-clock budget): `t1` (single-frame YOLOv5n), `t3`, `t5`, `t5-inconsistent`
+(per-frame augmentation draws), `t5-256` (a smaller input). The peer is Ultralytics YOLOv8n trained
+from scratch on the same training frames for the same time (`benchmarks/peer_yolov8.py`, its own
+optional environment, `YOLO_OFFLINE=1`).
+
+    python benchmarks/ablation.py train --arms t5 t1 t5-inconsistent --hours 1   # concurrently
+    python benchmarks/ablation.py evaluate --peer runs/peer/train/weights/last.pt
+
+`train` runs the arms side by side, one thread each, so that they share the machine alike.
+`evaluate` scores every finished arm (and the peer) on every `--every`-th frame of the validation
+split, drones and confusers together, and writes `benchmarks/ablation/results.json` and the table
+of `benchmarks/RESULTS.md`: AP50 (11-point, the paper's; and COCO 101-point), P/R at best F1, the
+false positives per frame on the bird/airplane/helicopter videos at confidence 0.25, recall by
+box size, and single-stream FPS on this machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from transvisdrone.api import Detector
+from transvisdrone.data.config import default_cache_dir
+from transvisdrone.data.dataset_yaml import load_dataset_spec
+from transvisdrone.data.sources import load_split
+from transvisdrone.evaluation import EvalSettings, evaluate_videos, scored_frames
+from transvisdrone.metrics import evaluate
+from transvisdrone.metrics_frames import FramePredictions, FrameTruth
+from transvisdrone.stream import StreamingDetector
+
+ROOT = Path(__file__).resolve().parents[1]
+ARMS = ("t1", "t3", "t5", "t5-inconsistent", "t5-256")
+DATA = "configs/svanstrom.yaml"
+FPPI_CONF = 0.25
+CACHE_MAX_SIDE = 320
+
+
+def train_arms(arms: list[str], hours: float, runs: Path) -> None:
+    """Train `arms` concurrently (one thread each) for `hours` of wall-clock time into `runs/ARM`."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    jobs = []
+    for arm in arms:
+        cmd = [sys.executable, "-m", "transvisdrone", "train", "--data", DATA, "--config",
+               f"benchmarks/ablation/{arm}.yaml", "--time", str(hours), "--device", "cpu", "--out", str(runs / arm)]
+        print(" ".join(cmd[1:]))
+        log = (runs / f"{arm}.log").open("w")
+        jobs.append((arm, subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)))
+    for arm, job in jobs:
+        print(f"{arm}: exit {job.wait()}")
+
+
+def is_confuser(name: str) -> bool:
+    """Bird, airplane and helicopter videos of the Svanström data (names without DRONE)."""
+    return "DRONE" not in name.upper()
+
+
+def score(truths: list[FrameTruth], predictions: list[FramePredictions]) -> dict[str, object]:
+    """The table's metrics of one detector's predictions on the scored frames."""
+    metrics = evaluate(truths, predictions)
+    confuser = [p for p in predictions if is_confuser(p.video)]
+    false_alarms = sum(int((p.scores >= FPPI_CONF).sum()) for p in confuser)
+    return {"ap50": metrics.ap50, "ap50_coco": metrics.ap50_coco, "precision": metrics.precision,
+            "recall": metrics.recall, "conf_best_f1": metrics.conf_best_f1,
+            "fppi_confusers": false_alarms / max(len(confuser), 1), "confuser_frames": len(confuser),
+            "scored_frames": metrics.frames, "targets": metrics.targets, "recall_by_size": metrics.recall_by_size,
+            "targets_by_size": metrics.targets_by_size}
+
+
+def stream_fps(detector: Detector, frames: list[np.ndarray], img_size: int) -> float:
+    """Frames per second of the streaming engine on `frames` (batch 1, after 10 warm-up frames)."""
+    engine = StreamingDetector.from_model(detector.model, img_size=img_size, conf=0.25)
+    for frame in frames[:10]:
+        engine(frame)
+    begin = time.perf_counter()
+    for frame in frames[10:]:
+        engine(frame)
+    return (len(frames) - 10) / (time.perf_counter() - begin)
+
+
+def training_budget(run: Path) -> dict[str, object]:
+    """Epochs, wall time and clips seen of a finished run, from its `results.csv` and `config.yaml`."""
+    import yaml
+
+    rows = list(csv.DictReader((run / "results.csv").open()))
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    clips = len(rows) * cfg["data"]["epoch_size"]
+    return {"epochs": len(rows), "train_minutes": round(sum(float(r["seconds"]) for r in rows) / 60, 1),
+            "clips": clips, "frames_seen": clips * cfg["model"]["num_frames"], "img_size": cfg["data"]["img_size"],
+            "num_frames": cfg["model"]["num_frames"], "consistent": cfg["data"]["augment"]["consistent"]}
+
+
+def evaluate_arm(run: Path, videos: list, every: int, fps_frames: list[np.ndarray]) -> dict[str, object]:
+    detector = Detector.from_weights(run / "best.safetensors")
+    budget = training_budget(run)
+    result = evaluate_videos(detector, videos, every, EvalSettings(img_size=budget["img_size"]), progress=True)
+    return {**budget, **score(result.truths, result.predictions),
+            "fps": stream_fps(detector, fps_frames, budget["img_size"])}
+
+
+def evaluate_peer(weights: str, videos: list, every: int, fps_frames: list[np.ndarray]) -> dict[str, object]:
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from peer_yolov8 import predict_videos  # Ultralytics: benchmark environment only
+
+    frames = {v.name: scored_frames(v, every) for v in videos}
+    predictions, _ = predict_videos(weights, videos, frames, img_size=CACHE_MAX_SIDE)
+    truths = [FrameTruth(v.name, f, *v.boxes(f)) for v in videos for f in frames[v.name]]
+    from ultralytics import YOLO
+
+    model = YOLO(weights)
+    for frame in fps_frames[:10]:
+        model.predict(frame, imgsz=CACHE_MAX_SIDE, device="cpu", verbose=False)
+    begin = time.perf_counter()
+    for frame in fps_frames[10:]:
+        model.predict(frame, imgsz=CACHE_MAX_SIDE, device="cpu", conf=0.25, verbose=False)
+    fps = (len(fps_frames) - 10) / (time.perf_counter() - begin)
+    return {"img_size": CACHE_MAX_SIDE, "num_frames": 1, **score(truths, predictions), "fps": fps}
+
+
+def _fmt(value: object, digits: int = 3) -> str:
+    return "–" if value is None else f"{value:.{digits}f}" if isinstance(value, float) else str(value)
+
+
+def format_table(results: dict[str, dict]) -> str:
+    """The Markdown table of `results` (arm -> row)."""
+    bins = next(iter(results.values()))["recall_by_size"].keys()
+    head = ("| arm | T | img | epochs | train min | frames seen | AP50 (11-pt) | AP50 (COCO) | P | R | "
+            f"FPPI confusers @{FPPI_CONF} | " + " | ".join(f"R {b} px" for b in bins) + " | FPS |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for arm, r in results.items():
+        cells = [arm, r["num_frames"], r["img_size"], r.get("epochs", "–"), r.get("train_minutes", "–"),
+                 r.get("frames_seen", "–"), _fmt(r["ap50"]), _fmt(r["ap50_coco"]), _fmt(r["precision"]),
+                 _fmt(r["recall"]), _fmt(r["fppi_confusers"], 4)]
+        cells += [_fmt(r["recall_by_size"][b]) for b in bins] + [_fmt(r["fps"], 1)]
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    t = sub.add_parser("train", help="train arms concurrently for a wall-clock budget")
+    t.add_argument("--arms", nargs="+", choices=ARMS, default=list(ARMS))
+    t.add_argument("--hours", type=float, default=1.0)
+    t.add_argument("--runs", default="runs/ablation")
+    e = sub.add_parser("evaluate", help="score the finished arms and the peer; write results.json and the table")
+    e.add_argument("--runs", default="runs/ablation")
+    e.add_argument("--every", type=int, default=30, help="score every k-th frame of the val split")
+    e.add_argument("--peer", help="Ultralytics weights of the peer (benchmarks/peer_yolov8.py train)")
+    e.add_argument("--threads", type=int, default=2)
+    e.add_argument("--out", default="benchmarks/ablation/results.json")
+    args = parser.parse_args()
+    runs = ROOT / args.runs
+    if args.command == "train":
+        runs.mkdir(parents=True, exist_ok=True)
+        train_arms(args.arms, args.hours, runs)
+        return
+    torch.set_num_threads(args.threads)
+    videos = load_split(load_dataset_spec(ROOT / DATA), "val", default_cache_dir(), cache_max_side=CACHE_MAX_SIDE)
+    fps_video = next(v for v in videos if Path(v.name).name.upper().startswith("V_DRONE"))
+    fps_frames = [fps_video.frame(i) for i in range(min(110, fps_video.num_frames))]
+    out = ROOT / args.out
+    results = json.loads(out.read_text()) if out.is_file() else {}
+    for arm in ARMS:
+        if (runs / arm / "best.safetensors").is_file():
+            print(f"evaluating {arm}", flush=True)
+            results[arm] = evaluate_arm(runs / arm, videos, args.every, fps_frames)
+            out.write_text(json.dumps(results, indent=1))
+    if args.peer:
+        print("evaluating the YOLOv8n peer", flush=True)
+        results["yolov8n (peer)"] = evaluate_peer(args.peer, videos, args.every, fps_frames)
+    out.write_text(json.dumps({"every": args.every, "threads": args.threads, **results}, indent=1))
+    print(format_table({k: v for k, v in results.items() if isinstance(v, dict)}))
+
+
+if __name__ == "__main__":
+    main()
