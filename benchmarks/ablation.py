@@ -7,14 +7,15 @@ from scratch on the same training frames for the same time (`benchmarks/peer_yol
 optional environment, `YOLO_OFFLINE=1`).
 
     python benchmarks/ablation.py train --arms t5 t1 t5-inconsistent --hours 1   # concurrently
-    python benchmarks/ablation.py evaluate --peer runs/peer/train/weights/last.pt
+    python benchmarks/ablation.py evaluate runs/ablation/t5 runs/ablation/t1 --peer runs/peer/train/weights/last.pt
+    python benchmarks/ablation.py table
 
 `train` runs the arms side by side, one thread each, so that they share the machine alike.
-`evaluate` scores every finished arm (and the peer) on every `--every`-th frame of the validation
-split, drones and confusers together, and writes `benchmarks/ablation/results.json` and the table
-of `benchmarks/RESULTS.md`: AP50 (11-point, the paper's; and COCO 101-point), P/R at best F1, the
-false positives per frame on the bird/airplane/helicopter videos at confidence 0.25, recall by
-box size, and single-stream FPS on this machine.
+`evaluate` scores run folders (and the peer) on every `--every`-th frame of the validation split,
+drones and confusers together, one JSON per row under `benchmarks/ablation/results/`; `table`
+prints the Markdown table of `benchmarks/RESULTS.md`: AP50 (11-point, the paper's; and COCO
+101-point), P/R at best F1, the false positives per frame on the bird/airplane/helicopter videos at
+confidence 0.25, recall by box size, and single-stream FPS on this machine.
 """
 
 from __future__ import annotations
@@ -147,6 +148,22 @@ def format_table(results: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
+def evaluate_runs(runs: list[Path], peer: str | None, every: int, out: Path) -> None:
+    """Score each run folder (and the peer's weights) on the validation split; one JSON per row in `out`."""
+    videos = load_split(load_dataset_spec(ROOT / DATA), "val", default_cache_dir(), cache_max_side=CACHE_MAX_SIDE)
+    fps_video = next(v for v in videos if Path(v.name).name.upper().startswith("V_DRONE"))
+    fps_frames = [fps_video.frame(i) for i in range(min(110, fps_video.num_frames))]
+    out.mkdir(parents=True, exist_ok=True)
+    rows = [(run.name, lambda run=run: evaluate_arm(run, videos, every, fps_frames)) for run in runs]
+    if peer:
+        rows.append(("yolov8n-peer", lambda: evaluate_peer(peer, videos, every, fps_frames)))
+    for name, scored in rows:
+        print(f"evaluating {name}", flush=True)
+        row = {"every": every, "threads": torch.get_num_threads(), **scored()}
+        (out / f"{name}.json").write_text(json.dumps(row, indent=1))
+        print(format_table({name: row}), flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -154,34 +171,26 @@ def main() -> None:
     t.add_argument("--arms", nargs="+", choices=ARMS, default=list(ARMS))
     t.add_argument("--hours", type=float, default=1.0)
     t.add_argument("--runs", default="runs/ablation")
-    e = sub.add_parser("evaluate", help="score the finished arms and the peer; write results.json and the table")
-    e.add_argument("--runs", default="runs/ablation")
-    e.add_argument("--every", type=int, default=30, help="score every k-th frame of the val split")
+    e = sub.add_parser("evaluate", help="score run folders and the peer; one JSON per row")
+    e.add_argument("runs", nargs="*", help="run folders (holding best.safetensors, config.yaml, results.csv)")
+    e.add_argument("--every", type=int, default=60, help="score every k-th frame of the val split")
     e.add_argument("--peer", help="Ultralytics weights of the peer (benchmarks/peer_yolov8.py train)")
-    e.add_argument("--threads", type=int, default=2)
-    e.add_argument("--out", default="benchmarks/ablation/results.json")
+    e.add_argument("--threads", type=int, default=1)
+    e.add_argument("--out", default="benchmarks/ablation/results")
+    m = sub.add_parser("table", help="print the Markdown table of the JSON rows")
+    m.add_argument("--results", default="benchmarks/ablation/results")
+    m.add_argument("--order", nargs="*", default=[], help="row names in table order (others follow)")
     args = parser.parse_args()
-    runs = ROOT / args.runs
     if args.command == "train":
-        runs.mkdir(parents=True, exist_ok=True)
-        train_arms(args.arms, args.hours, runs)
-        return
-    torch.set_num_threads(args.threads)
-    videos = load_split(load_dataset_spec(ROOT / DATA), "val", default_cache_dir(), cache_max_side=CACHE_MAX_SIDE)
-    fps_video = next(v for v in videos if Path(v.name).name.upper().startswith("V_DRONE"))
-    fps_frames = [fps_video.frame(i) for i in range(min(110, fps_video.num_frames))]
-    out = ROOT / args.out
-    results = json.loads(out.read_text()) if out.is_file() else {}
-    for arm in ARMS:
-        if (runs / arm / "best.safetensors").is_file():
-            print(f"evaluating {arm}", flush=True)
-            results[arm] = evaluate_arm(runs / arm, videos, args.every, fps_frames)
-            out.write_text(json.dumps(results, indent=1))
-    if args.peer:
-        print("evaluating the YOLOv8n peer", flush=True)
-        results["yolov8n (peer)"] = evaluate_peer(args.peer, videos, args.every, fps_frames)
-    out.write_text(json.dumps({"every": args.every, "threads": args.threads, **results}, indent=1))
-    print(format_table({k: v for k, v in results.items() if isinstance(v, dict)}))
+        (ROOT / args.runs).mkdir(parents=True, exist_ok=True)
+        train_arms(args.arms, args.hours, ROOT / args.runs)
+    elif args.command == "evaluate":
+        torch.set_num_threads(args.threads)
+        evaluate_runs([Path(r) for r in args.runs], args.peer, args.every, ROOT / args.out)
+    else:
+        files = {f.stem: json.loads(f.read_text()) for f in sorted((ROOT / args.results).glob("*.json"))}
+        names = [n for n in args.order if n in files] + [n for n in files if n not in args.order]
+        print(format_table({n: files[n] for n in names}))
 
 
 if __name__ == "__main__":
