@@ -8,11 +8,13 @@ optional environment, `YOLO_OFFLINE=1`).
 
     python benchmarks/ablation.py train --arms t5 t1 t5-inconsistent --hours 1   # concurrently
     python benchmarks/ablation.py evaluate runs/ablation/t5 runs/ablation/t1 --peer runs/peer/train/weights/last.pt
+    python benchmarks/ablation.py fps runs/ablation/t5 runs/ablation/t1 --peer runs/peer/train/weights/last.pt
     python benchmarks/ablation.py table
 
 `train` runs the arms side by side, one thread each, so that they share the machine alike.
 `evaluate` scores run folders (and the peer) on every `--every`-th frame of the validation split,
-drones and confusers together, one JSON per row under `benchmarks/ablation/results/`; `table`
+drones and confusers together, one JSON per row under `benchmarks/ablation/results/`; `fps` adds
+single-stream FPS, one model at a time (on an idle machine); `table`
 prints the Markdown table of `benchmarks/RESULTS.md`: AP50 (11-point, the paper's; and COCO
 101-point), P/R at best F1, the false positives per frame on the bird/airplane/helicopter videos at
 confidence 0.25, recall by box size, and single-stream FPS on this machine.
@@ -46,6 +48,7 @@ ARMS = ("t1", "t3", "t5", "t5-inconsistent", "t5-256")
 DATA = "configs/svanstrom.yaml"
 FPPI_CONF = 0.25
 CACHE_MAX_SIDE = 320
+PEER = "yolov8n-peer"
 
 
 def train_arms(arms: list[str], hours: float, runs: Path) -> None:
@@ -102,21 +105,12 @@ def training_budget(run: Path) -> dict[str, object]:
             "num_frames": cfg["model"]["num_frames"], "consistent": cfg["data"]["augment"]["consistent"]}
 
 
-def evaluate_arm(run: Path, videos: list, every: int, fps_frames: list[np.ndarray]) -> dict[str, object]:
-    detector = Detector.from_weights(run / "best.safetensors")
-    budget = training_budget(run)
-    result = evaluate_videos(detector, videos, every, EvalSettings(img_size=budget["img_size"]), progress=True)
-    return {**budget, **score(result.truths, result.predictions),
-            "fps": stream_fps(detector, fps_frames, budget["img_size"])}
+def arm_fps(run: Path, fps_frames: list[np.ndarray]) -> float:
+    return stream_fps(Detector.from_weights(run / "best.safetensors"), fps_frames, training_budget(run)["img_size"])
 
 
-def evaluate_peer(weights: str, videos: list, every: int, fps_frames: list[np.ndarray]) -> dict[str, object]:
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    from peer_yolov8 import predict_videos  # Ultralytics: benchmark environment only
-
-    frames = {v.name: scored_frames(v, every) for v in videos}
-    predictions, _ = predict_videos(weights, videos, frames, img_size=CACHE_MAX_SIDE)
-    truths = [FrameTruth(v.name, f, *v.boxes(f)) for v in videos for f in frames[v.name]]
+def peer_fps(weights: str, fps_frames: list[np.ndarray]) -> float:
+    """Frames per second of Ultralytics' `predict` on single frames (after 10 warm-up frames)."""
     from ultralytics import YOLO
 
     model = YOLO(weights)
@@ -125,8 +119,24 @@ def evaluate_peer(weights: str, videos: list, every: int, fps_frames: list[np.nd
     begin = time.perf_counter()
     for frame in fps_frames[10:]:
         model.predict(frame, imgsz=CACHE_MAX_SIDE, device="cpu", conf=0.25, verbose=False)
-    fps = (len(fps_frames) - 10) / (time.perf_counter() - begin)
-    return {"img_size": CACHE_MAX_SIDE, "num_frames": 1, **score(truths, predictions), "fps": fps}
+    return (len(fps_frames) - 10) / (time.perf_counter() - begin)
+
+
+def evaluate_arm(run: Path, videos: list, every: int) -> dict[str, object]:
+    detector = Detector.from_weights(run / "best.safetensors")
+    budget = training_budget(run)
+    result = evaluate_videos(detector, videos, every, EvalSettings(img_size=budget["img_size"]), progress=True)
+    return {**budget, **score(result.truths, result.predictions)}
+
+
+def evaluate_peer(weights: str, videos: list, every: int) -> dict[str, object]:
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from peer_yolov8 import predict_videos  # Ultralytics: benchmark environment only
+
+    frames = {v.name: scored_frames(v, every) for v in videos}
+    predictions, _ = predict_videos(weights, videos, frames, img_size=CACHE_MAX_SIDE)
+    truths = [FrameTruth(v.name, f, *v.boxes(f)) for v in videos for f in frames[v.name]]
+    return {"img_size": CACHE_MAX_SIDE, "num_frames": 1, **score(truths, predictions)}
 
 
 def _fmt(value: object, digits: int = 3) -> str:
@@ -148,20 +158,36 @@ def format_table(results: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
+def validation_videos() -> list:
+    return load_split(load_dataset_spec(ROOT / DATA), "val", default_cache_dir(), cache_max_side=CACHE_MAX_SIDE)
+
+
 def evaluate_runs(runs: list[Path], peer: str | None, every: int, out: Path) -> None:
     """Score each run folder (and the peer's weights) on the validation split; one JSON per row in `out`."""
-    videos = load_split(load_dataset_spec(ROOT / DATA), "val", default_cache_dir(), cache_max_side=CACHE_MAX_SIDE)
-    fps_video = next(v for v in videos if Path(v.name).name.upper().startswith("V_DRONE"))
-    fps_frames = [fps_video.frame(i) for i in range(min(110, fps_video.num_frames))]
+    videos = validation_videos()
     out.mkdir(parents=True, exist_ok=True)
-    rows = [(run.name, lambda run=run: evaluate_arm(run, videos, every, fps_frames)) for run in runs]
+    rows = [(run.name, lambda run=run: evaluate_arm(run, videos, every)) for run in runs]
     if peer:
-        rows.append(("yolov8n-peer", lambda: evaluate_peer(peer, videos, every, fps_frames)))
+        rows.append((PEER, lambda: evaluate_peer(peer, videos, every)))
     for name, scored in rows:
         print(f"evaluating {name}", flush=True)
-        row = {"every": every, "threads": torch.get_num_threads(), **scored()}
+        row = {"every": every, "threads": torch.get_num_threads(), "fps": None, **scored()}
         (out / f"{name}.json").write_text(json.dumps(row, indent=1))
         print(format_table({name: row}), flush=True)
+
+
+def measure_fps(runs: list[Path], peer: str | None, out: Path) -> None:
+    """Add single-stream FPS to the rows in `out`, one model after the other (run on an idle machine)."""
+    video = next(v for v in validation_videos() if Path(v.name).name.upper().startswith("V_DRONE"))
+    frames = [video.frame(i) for i in range(min(110, video.num_frames))]
+    measured = {run.name: lambda run=run: arm_fps(run, frames) for run in runs}
+    if peer:
+        measured[PEER] = lambda: peer_fps(peer, frames)
+    for name, fps in measured.items():
+        row = json.loads((out / f"{name}.json").read_text())
+        row["fps"] = fps()
+        (out / f"{name}.json").write_text(json.dumps(row, indent=1))
+        print(f"{name}: {row['fps']:.1f} frames/s", flush=True)
 
 
 def main() -> None:
@@ -177,6 +203,11 @@ def main() -> None:
     e.add_argument("--peer", help="Ultralytics weights of the peer (benchmarks/peer_yolov8.py train)")
     e.add_argument("--threads", type=int, default=1)
     e.add_argument("--out", default="benchmarks/ablation/results")
+    f = sub.add_parser("fps", help="add single-stream FPS to the rows (one model at a time, idle machine)")
+    f.add_argument("runs", nargs="*")
+    f.add_argument("--peer")
+    f.add_argument("--threads", type=int, default=1)
+    f.add_argument("--out", default="benchmarks/ablation/results")
     m = sub.add_parser("table", help="print the Markdown table of the JSON rows")
     m.add_argument("--results", default="benchmarks/ablation/results")
     m.add_argument("--order", nargs="*", default=[], help="row names in table order (others follow)")
@@ -184,9 +215,13 @@ def main() -> None:
     if args.command == "train":
         (ROOT / args.runs).mkdir(parents=True, exist_ok=True)
         train_arms(args.arms, args.hours, ROOT / args.runs)
-    elif args.command == "evaluate":
+    elif args.command in ("evaluate", "fps"):
         torch.set_num_threads(args.threads)
-        evaluate_runs([Path(r) for r in args.runs], args.peer, args.every, ROOT / args.out)
+        runs = [Path(r) for r in args.runs]
+        if args.command == "evaluate":
+            evaluate_runs(runs, args.peer, args.every, ROOT / args.out)
+        else:
+            measure_fps(runs, args.peer, ROOT / args.out)
     else:
         files = {f.stem: json.loads(f.read_text()) for f in sorted((ROOT / args.results).glob("*.json"))}
         names = [n for n in args.order if n in files] + [n for n in files if n not in args.order]
