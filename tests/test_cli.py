@@ -57,5 +57,7 @@ def test_shipped_weights_are_the_default():
     from transvisdrone.weights import read_metadata, shipped_weights
 
     detector = Detector.from_weights()
-    assert detector.cfg.num_frames == 3 and detector.cfg.names == ["drone"]
-    assert "synthetic" in read_metadata(shipped_weights())["trained_on"]
+    assert detector.cfg.num_frames == 5 and detector.cfg.names == ["drone"]
+    meta = read_metadata(shipped_weights())
+    assert "Svanström" in meta["trained_on"] and meta["img_size"] == "320"
+    assert shipped_weights().stat().st_size <= 20 * 2**20

@@ -20,15 +20,26 @@ from .models import TransVisDrone, build_model
 FORMAT_NAME = "transvisdrone-weights"
 FORMAT_VERSION = "1"
 
-#: The weights shipped inside the package (see the README: what they were trained on).
-SHIPPED_WEIGHTS = Path(__file__).parent / "assets" / "transvisdrone-n-t3-synthetic.safetensors"
+#: The weights shipped inside the package (see the README: what they were trained on): the default
+#: detector, trained on real video, and the synthetic-domain weights of the demo's generated clip.
+SHIPPED_WEIGHTS = Path(__file__).parent / "assets" / "transvisdrone-n-t5-svanstrom.safetensors"
+SYNTHETIC_DEMO_WEIGHTS = Path(__file__).parent / "assets" / "transvisdrone-n-t3-synthetic.safetensors"
+
+
+def _packaged(path: Path) -> Path:
+    if not path.is_file():
+        raise WeightsError(f"{path}: the shipped weights are missing from this install; pass a weights file")
+    return path
 
 
 def shipped_weights() -> Path:
-    """Path of the weights shipped with the package, with a clear error if this install lacks them."""
-    if not SHIPPED_WEIGHTS.is_file():
-        raise WeightsError(f"{SHIPPED_WEIGHTS}: the shipped weights are missing from this install; pass a weights file")
-    return SHIPPED_WEIGHTS
+    """Path of the default weights shipped with the package (trained on real drone video)."""
+    return _packaged(SHIPPED_WEIGHTS)
+
+
+def synthetic_demo_weights() -> Path:
+    """Path of the shipped weights trained on synthetic clips only, which `demo` runs on its generated clip."""
+    return _packaged(SYNTHETIC_DEMO_WEIGHTS)
 
 
 def weights_or_shipped(path: str | Path | None) -> Path:

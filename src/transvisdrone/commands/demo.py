@@ -1,5 +1,6 @@
-"""`transvisdrone demo`: the shipped detector, streaming over a generated aerial clip (scored against its
-known boxes) or over your video, writing an annotated mp4, the detections and a summary."""
+"""`transvisdrone demo`: a shipped detector, streaming over a generated aerial clip (scored against its
+known boxes; the synthetic-domain weights) or over your video (the real-video weights), writing an
+annotated mp4, the detections and a summary."""
 
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(name, help="run the shipped detector on a generated clip (or --source VIDEO)")
     p.add_argument("--source", help="a video file, frame folder or camera index (default: a generated clip)")
     p.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
-    p.add_argument("--weights", help="weights file (default: the weights shipped with the package)")
+    p.add_argument("--weights", help="weights file (default: the shipped real-video weights; on the generated "
+                                     "clip, the shipped synthetic-domain weights)")
     p.add_argument("--img", type=int, help="input size (default: the size the weights were trained at)")
     p.add_argument("--conf", type=float, default=0.25, help="score threshold (default 0.25)")
     p.add_argument("--frames", type=int, default=90, help="length of the generated clip (default 90)")
@@ -35,9 +37,11 @@ def run(args: argparse.Namespace) -> int:
     from ..api import Detector
     from ..metrics import FramePredictions, FrameTruth, evaluate
     from ..outputs import AnnotatedVideo, open_writer
-    from ..weights import read_metadata, shipped_weights
+    from ..weights import read_metadata, shipped_weights, synthetic_demo_weights
 
-    weights = args.weights or shipped_weights()
+    # The real-video weights do not know the generated clip's rendered drones (out of their domain),
+    # so the generated clip runs the weights trained on such clips.
+    weights = args.weights or (synthetic_demo_weights() if args.source is None else shipped_weights())
     detector = Detector.from_weights(weights, args.device)
     img = args.img or int(read_metadata(weights).get("img_size", 640))
     truth_boxes = None
