@@ -42,6 +42,7 @@ from transvisdrone.evaluation import EvalSettings, evaluate_videos, scored_frame
 from transvisdrone.metrics import evaluate
 from transvisdrone.metrics_frames import FramePredictions, FrameTruth
 from transvisdrone.stream import StreamingDetector
+from transvisdrone.weights import trained_img_size
 
 ROOT = Path(__file__).resolve().parents[1]
 ARMS = ("t1", "t3", "t5", "t5-inconsistent", "t5-256")
@@ -106,7 +107,8 @@ def training_budget(run: Path) -> dict[str, object]:
 
 
 def arm_fps(run: Path, fps_frames: list[np.ndarray]) -> float:
-    return stream_fps(Detector.from_weights(run / "best.safetensors"), fps_frames, training_budget(run)["img_size"])
+    weights = run / "best.safetensors"
+    return stream_fps(Detector.from_weights(weights), fps_frames, trained_img_size(weights))
 
 
 def peer_fps(weights: str, fps_frames: list[np.ndarray]) -> float:

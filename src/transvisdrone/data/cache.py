@@ -83,7 +83,7 @@ def _decode(source: Path, out: Path, grey: bool, max_side: int | None) -> tuple[
     cap = open_capture(source)
     declared = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
     fps = float(cap.get(cv2.CAP_PROP_FPS)) or 30.0
-    count, shape = 0, None
+    count, shape, stored = 0, None, None
     try:
         with open(out, "wb") as fh:
             while True:
@@ -91,16 +91,15 @@ def _decode(source: Path, out: Path, grey: bool, max_side: int | None) -> tuple[
                 if not ok:
                     break
                 if shape is None:
-                    shape = frame.shape
+                    shape, stored = frame.shape, stored_size(*frame.shape[:2], max_side)
                 elif frame.shape != shape:
                     raise DataError(
                         f"{source}: frame {count} is {frame.shape[:2]}, earlier frames {shape[:2]}"
                     )
                 if grey and not is_grey(frame):
                     raise _NotGrey
-                h, w = stored_size(*shape[:2], max_side)
-                if (h, w) != shape[:2]:
-                    frame = cv2.resize(frame, (w, h), interpolation=cv2.INTER_AREA)
+                if stored != shape[:2]:
+                    frame = cv2.resize(frame, stored[::-1], interpolation=cv2.INTER_AREA)
                 fh.write(np.ascontiguousarray(frame[..., 0] if grey else frame).tobytes())
                 count += 1
     finally:
