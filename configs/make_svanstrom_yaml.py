@@ -4,9 +4,9 @@ Validation holds the videos whose id satisfies ((id - 1) // 10) % 3 == 1 (neighb
 come from one recording, so blocks of ten stay together), training the rest; drone videos and
 the bird / airplane / helicopter confusers (empty drone label files: negatives) are split alike.
 
-Usage: python configs/make_svanstrom_yaml.py [--root ../shared/data/svanstrom] [--synthetic DIR --out FILE]
+Usage: python configs/make_svanstrom_yaml.py [--root ../shared/data/svanstrom] [--synthetic DIR [DIR ...] --out FILE]
 
-With `--synthetic DIR` (a folder written by `transvisdrone synth`), its train and val videos are
+With `--synthetic DIR ...` (folders written by `transvisdrone synth`), their train and val videos are
 added to the same splits, so real and synthetic clips train together.
 """
 
@@ -30,7 +30,8 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--root", default="../shared/data/svanstrom", help="the dataset, relative to the repo")
     parser.add_argument("--out", default="configs/svanstrom.yaml")
-    parser.add_argument("--synthetic", help="a `transvisdrone synth` folder whose train/val videos are added")
+    parser.add_argument("--synthetic", nargs="+", default=[],
+                        help="`transvisdrone synth` folders whose train/val videos are added")
     args = parser.parse_args()
     with (Path(args.root) / "manifest.csv").open() as f:
         rows = list(csv.DictReader(f))
@@ -38,10 +39,10 @@ def main() -> None:
     for row in rows:
         splits["val" if is_validation(row["video"]) else "train"].append(row["video"])
     out = Path(args.out)
-    if args.synthetic:
-        synthetic = yaml.safe_load((Path(args.synthetic) / "data.yaml").read_text())
+    for folder in args.synthetic:
+        synthetic = yaml.safe_load((Path(folder) / "data.yaml").read_text())
+        rel = os.path.relpath(Path(folder).resolve(), Path(args.root).resolve())
         for split in splits:
-            rel = os.path.relpath(Path(args.synthetic).resolve(), Path(args.root).resolve())
             splits[split] += [f"{rel}/{name}" for name in synthetic.get(split, [])]
     spec = {"format": "dogfight", "root": os.path.relpath(Path(args.root).resolve(), out.parent.resolve()),
             "names": ["drone"], **{k: sorted(v) for k, v in splits.items()}}
