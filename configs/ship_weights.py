@@ -1,0 +1,50 @@
+"""Copy a run's best weights into the package as the shipped detector, with their provenance.
+
+    python configs/ship_weights.py runs/shipped-n-t5-320-v2 \
+        --result benchmarks/ablation/results/shipped-n-t5-320-v2.json \
+        --trained-on "..." --recipe "..."
+
+The tensors are copied unchanged; the metadata gains `trained_on`, `recipe` and a `validation`
+line written from the run's row of the ablation benchmark (`benchmarks/ablation.py evaluate`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from safetensors import safe_open
+from safetensors.torch import save_file
+
+from transvisdrone.weights import SHIPPED_WEIGHTS, atomic_write, read_metadata
+
+
+def validation_line(result: dict) -> str:
+    """One sentence of the validation numbers of an ablation-benchmark row."""
+    return (f"Svanström validation split (every {result['every']}th frame: {result['scored_frames']} frames, "
+            f"{result['targets']} drone boxes): AP50 (11-point) {result['ap50']:.3f}, COCO AP50 "
+            f"{result['ap50_coco']:.3f}, P {result['precision']:.3f} / R {result['recall']:.3f} at best F1, "
+            f"{result['fppi_confusers']:.2f} false alarms per confuser frame at conf 0.25")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("run", type=Path, help="a training run folder (its best.safetensors is shipped)")
+    parser.add_argument("--result", type=Path, required=True, help="the run's JSON row from ablation.py evaluate")
+    parser.add_argument("--trained-on", required=True)
+    parser.add_argument("--recipe", required=True)
+    parser.add_argument("--out", type=Path, default=SHIPPED_WEIGHTS)
+    args = parser.parse_args(argv)
+    source = args.run / "best.safetensors"
+    meta = read_metadata(source)
+    with safe_open(str(source), framework="pt") as f:
+        tensors = {k: f.get_tensor(k) for k in f.keys()}
+    meta.update(trained_on=args.trained_on, recipe=args.recipe,
+                validation=validation_line(json.loads(args.result.read_text())))
+    atomic_write(args.out, lambda tmp: save_file(tensors, tmp, metadata=meta))
+    print(f"wrote {args.out} ({args.out.stat().st_size / 2**20:.1f} MiB) from {source}")
+
+
+if __name__ == "__main__":
+    main()
