@@ -1,7 +1,7 @@
 """Copy a run's best weights into the package as the shipped detector, with their provenance.
 
-    python configs/ship_weights.py runs/shipped-n-t5-320-v2 \
-        --result benchmarks/ablation/results/shipped-n-t5-320-v2.json \
+    python configs/ship_weights.py runs/RUN \
+        --result benchmarks/ablation/results/RUN.json \
         --trained-on "..." --recipe "..."
 
 The tensors are copied unchanged; the metadata gains `trained_on`, `recipe` and a `validation`
