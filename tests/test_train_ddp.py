@@ -44,7 +44,10 @@ def test_two_processes_match_one_at_equal_global_batch(synth_yaml, tmp_path):
     single = _train(synth_yaml, tmp_path, "one", processes=1, batch=4)
     double = _train(synth_yaml, tmp_path, "two", processes=2, batch=2)
     assert single["train_config"]["batch"] == 4 and double["train_config"]["batch"] == 2
+    # Summing gradients over processes changes float rounding, and Adam turns rounding noise in
+    # near-zero gradients (rarely used relative-position biases) into updates of up to ~1e-5 on some
+    # CPUs, while training on other batches (one process at batch 2) moves them by ~3e-3.
     for key, value in single["model"].items():
-        torch.testing.assert_close(double["model"][key], value, rtol=1e-4, atol=1e-5, msg=key)
+        torch.testing.assert_close(double["model"][key], value, rtol=1e-4, atol=1e-4, msg=key)
     steps = [state["step"].item() for state in double["optimizer"]["state"].values()]
     assert steps and min(steps) == 12  # 48 clips / global batch 4, one optimizer step each
