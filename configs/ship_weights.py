@@ -14,10 +14,9 @@ import argparse
 import json
 from pathlib import Path
 
-from safetensors import safe_open
 from safetensors.torch import save_file
 
-from transvisdrone.weights import SHIPPED_WEIGHTS, atomic_write, read_metadata
+from transvisdrone.weights import SHIPPED_WEIGHTS, atomic_write, load_weights, read_metadata
 
 
 def validation_line(result: dict) -> str:
@@ -37,9 +36,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, default=SHIPPED_WEIGHTS)
     args = parser.parse_args(argv)
     source = args.run / "best.safetensors"
+    _, tensors = load_weights(source)
     meta = read_metadata(source)
-    with safe_open(str(source), framework="pt") as f:
-        tensors = {k: f.get_tensor(k) for k in f.keys()}
     meta.update(trained_on=args.trained_on, recipe=args.recipe,
                 validation=validation_line(json.loads(args.result.read_text())))
     atomic_write(args.out, lambda tmp: save_file(tensors, tmp, metadata=meta))
