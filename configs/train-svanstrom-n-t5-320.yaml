@@ -1,4 +1,6 @@
-# Recipe of the shipped weights: TransVisDrone-n, T = 5, 320 px, from scratch on the CPU, on the
+# Recipe of the first shipped weights (replaced by the two-stage recipe of
+# configs/train-svanstrom-v2-stage1-t1.yaml and configs/train-svanstrom-v2-stage2-t5.yaml):
+# TransVisDrone-n, T = 5, 320 px, from scratch on the CPU, on the
 # Svanström development train split (real IR + visible drones, bird/airplane/helicopter negatives)
 # plus 28 synthetic videos (so that the demo's generated clips are not out of domain):
 #   transvisdrone synth runs/synth-mix --videos 48 --frames 90 --size 320x256 --seed 11 --difficulty normal
