@@ -50,6 +50,7 @@ DATA = "configs/svanstrom.yaml"
 FPPI_CONF = 0.25
 CACHE_MAX_SIDE = 320
 PEER = "yolov8n-peer"
+DRONE = 0  # class index of the drone in every data YAML of these benchmarks
 
 
 def train_arms(arms: list[str], hours: float, runs: Path) -> None:
@@ -71,8 +72,20 @@ def is_confuser(name: str) -> bool:
     return "DRONE" not in name.upper()
 
 
+def drone_only(predictions: list[FramePredictions]) -> list[FramePredictions]:
+    """The drone detections (class 0) of each frame: a detector trained with confuser classes
+    (`configs/svanstrom-4class.yaml`) also reports birds, airplanes and helicopters, which are no
+    false alarms of a drone detector."""
+    kept = []
+    for p in predictions:
+        drone = p.classes == DRONE
+        kept.append(FramePredictions(p.video, p.frame, p.boxes_xyxy[drone], p.scores[drone], p.classes[drone]))
+    return kept
+
+
 def score(truths: list[FrameTruth], predictions: list[FramePredictions]) -> dict[str, object]:
-    """The table's metrics of one detector's predictions on the scored frames."""
+    """The table's metrics of one detector's drone detections on the scored frames."""
+    predictions = drone_only(predictions)
     metrics = evaluate(truths, predictions)
     confuser = [p for p in predictions if is_confuser(p.video)]
     false_alarms = sum(int((p.scores >= FPPI_CONF).sum()) for p in confuser)

@@ -49,6 +49,9 @@ def test_real_svanstrom_labels_match_manifest(shared_data: Path) -> None:
     confuser = next(r for r in csv.DictReader(manifest.open()) if r["object_class"] == "bird")
     negative = read_dogfight(shared_data / "svanstrom" / confuser["labels"])
     assert not negative.boxes and negative.is_labelled(0)  # empty file: no target in any frame
+    objects = read_dogfight(shared_data / "svanstrom" / confuser["object_boxes"], class_index=1)
+    assert len(objects.boxes) == int(confuser["labelled_frames"])  # the bird's own box, as class 1
+    assert all(c.tolist() == [1] for c in objects.classes.values())
 
 
 def test_dogfight_round_trip_and_semantics(tmp_path: Path) -> None:

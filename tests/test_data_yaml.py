@@ -71,6 +71,21 @@ def test_relative_root_negative_and_unlabelled_entries(
     assert videos["drone"].is_labelled(3) and len(videos["drone"].boxes(0)[0]) == 1
 
 
+def test_entry_class_and_label_suffix_give_confuser_boxes_a_class(
+    synth_yaml: Path, tmp_path: Path, cache_dir: str
+) -> None:
+    _copy_video(synth_yaml, tmp_path, "drone", "0,1,10,10,20,20\n")
+    _copy_video(synth_yaml, tmp_path, "bird", "")  # no drone in the bird video
+    (tmp_path / "bird.objects.txt").write_text("2,1,30,30,40,44\n")
+    path = _yaml(tmp_path, "format: dogfight\nnames: [drone, bird]\n"
+                 "train: [drone.mp4, {path: bird.mp4, label_suffix: .objects.txt, class: bird}]\n")
+    videos = {v.name: v for v in load_split(load_dataset_spec(path), "train", cache_dir)}
+    boxes, classes = videos["bird"].boxes(2)
+    assert boxes.tolist() == [[30, 30, 40, 44]] and classes.tolist() == [1]
+    assert videos["bird"].is_labelled(0) and not len(videos["bird"].boxes(0)[0])  # no line: known empty
+    assert videos["drone"].boxes(0)[1].tolist() == [0]  # the default class is the first name
+
+
 def test_missing_label_file_is_an_error_naming_it(synth_yaml: Path, tmp_path: Path, cache_dir: str) -> None:
     _copy_video(synth_yaml, tmp_path, "lonely", None)
     path = _yaml(tmp_path, "format: dogfight\nroot: .\nnames: [drone]\ntrain: ['*.mp4']\n")
@@ -127,6 +142,9 @@ def test_skip_mode_drops_bad_items_and_counts_them(synth_yaml: Path, tmp_path: P
         ("format: dogfight\nnames: [drone]\ntrain: [{path: a, unlabeled: true}]\n", "unknown key.*unlabeled"),
         ("format: dogfight\nnames: [drone]\npreset: visdrone\n", "unknown preset 'visdrone'"),
         ("format: mot\nnames: [drone]\npreset: nps\n", "preset 'nps' needs format dogfight or yolo"),
+        ("format: dogfight\nnames: [drone]\ntrain: [{path: a, class: bird}]\n", "class 'bird' is not in names"),
+        ("format: dogfight\nnames: [drone]\ntrain: [{path: a, label_suffix: .json}]\n", "label_suffix must"),
+        ("format: mot\nnames: [drone, bird]\ntrain: [{path: a, class: bird}]\n", "only used by format dogfight"),
     ],
 )
 def test_bad_yaml_is_a_config_error(tmp_path: Path, text: str, message: str) -> None:

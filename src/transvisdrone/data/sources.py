@@ -48,6 +48,7 @@ def _missing(label_path: Path, spec: DatasetSpec) -> DataError:
 
 def _dogfight(spec: DatasetSpec, entry: SplitEntry, cache_dir: str | None,
               cache_max_side: int | None) -> Iterator[Any]:
+    class_index = 0 if entry.class_name is None else spec.names.index(entry.class_name)
     for path in _glob(spec, entry, lambda p: p.is_dir() or p.suffix.lower() in VIDEO_SUFFIXES):
 
         def build(path: Path = path) -> Video:
@@ -55,13 +56,13 @@ def _dogfight(spec: DatasetSpec, entry: SplitEntry, cache_dir: str | None,
                 VideoFileReader(path, cache_dir, cache_max_side=cache_max_side) if path.is_file()
                 else ImageSequenceReader.from_folder(path)
             )
-            label_path = dogfight_label_path(path)
+            label_path = dogfight_label_path(path, entry.label_suffix)
             if entry.unlabelled:
                 labels = Labels.unlabelled(str(label_path))
             elif not label_path.is_file():
                 raise _missing(label_path, spec)
             else:
-                labels = read_dogfight(label_path)
+                labels = read_dogfight(label_path, class_index)
             return Video(_name(spec, path), reader, labels, entry.span)
 
         yield build

@@ -18,9 +18,10 @@ from ...errors import DataError
 from ..labels import Labels
 
 
-def dogfight_label_path(video: Path) -> Path:
-    """`NAME.txt` beside video file `NAME.mp4` or frame folder `NAME/`."""
-    return video.with_suffix(".txt") if video.is_file() else video.parent / f"{video.name}.txt"
+def dogfight_label_path(video: Path, suffix: str = ".txt") -> Path:
+    """`NAME + suffix` (by default `NAME.txt`) beside video file `NAME.mp4` or frame folder `NAME/`."""
+    stem = video.stem if video.is_file() else video.name
+    return video.parent / f"{stem}{suffix}"
 
 
 def _parse_line(path: Path, number: int, line: str) -> tuple[int, np.ndarray]:
@@ -41,12 +42,16 @@ def _parse_line(path: Path, number: int, line: str) -> tuple[int, np.ndarray]:
     return frame, np.asarray(values[2:], np.float32).reshape(n, 4)
 
 
-def read_dogfight(path: str | Path) -> Labels:
+def read_dogfight(path: str | Path, class_index: int = 0) -> Labels:
     """Parse a Dogfight/NPS annotation file; an empty file gives a negative video.
+
+    Args:
+        path: The annotation file.
+        class_index: Class of every box (the format has no class column).
 
     Returns:
         Labels with one entry per line: boxes xyxy in original-frame pixels (not yet clipped),
-        class 0, frames without a line known to be empty.
+        class `class_index`, frames without a line known to be empty.
 
     Raises:
         DataError: The file is missing or a line is malformed or repeats a frame (names file:line).
@@ -60,7 +65,7 @@ def read_dogfight(path: str | Path) -> Labels:
         if not line:
             continue
         frame, boxes = _parse_line(path, number, line)
-        labels.add(frame, boxes, np.zeros(len(boxes), np.int64), origin=f"{path}:{number}")
+        labels.add(frame, boxes, np.full(len(boxes), class_index, np.int64), origin=f"{path}:{number}")
     return labels
 
 

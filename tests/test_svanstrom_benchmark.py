@@ -1,0 +1,60 @@
+"""The Svanström benchmark's data YAMLs (configs/make_svanstrom_yaml.py) and its drone-only scoring."""
+
+import csv
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from transvisdrone.data.dataset_yaml import load_dataset_spec
+from transvisdrone.metrics_frames import FramePredictions, FrameTruth
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load_script(path: Path):
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_confuser_classes_label_each_confuser_object_with_its_class(shared_data: Path, tmp_path: Path) -> None:
+    root = shared_data / "svanstrom"
+    if not root.is_dir():
+        pytest.skip(f"{root} is absent (the shared real data is not mounted)")
+    script = ROOT / "configs" / "make_svanstrom_yaml.py"
+    for name, flags in (("plain.yaml", []), ("four.yaml", ["--confuser-classes"])):
+        subprocess.run([sys.executable, str(script), "--root", str(root), "--out", str(tmp_path / name), *flags],
+                       check=True, capture_output=True)
+    plain, four = (load_dataset_spec(tmp_path / n) for n in ("plain.yaml", "four.yaml"))
+    assert plain.names == ["drone"] and four.names == ["drone", "bird", "airplane", "helicopter"]
+    rows = {r["video"]: r for r in csv.DictReader((root / "manifest.csv").open())}
+    for split in ("train", "val"):
+        assert [e.pattern for e in four.splits[split]] == [e.pattern for e in plain.splits[split]]  # same split
+        for entry in four.splits[split]:
+            row = rows[entry.pattern]
+            if row["object_class"] == "drone":
+                assert (entry.class_name, entry.label_suffix) == (None, ".txt")
+            else:
+                assert (entry.class_name, entry.label_suffix) == (row["object_class"], ".objects.txt")
+                assert (root / row["object_boxes"]).is_file()
+
+
+def test_drone_only_scoring_ignores_confuser_class_detections() -> None:
+    ablation = load_script(ROOT / "benchmarks" / "ablation.py")
+    truths = [FrameTruth("ir/IR_BIRD_011", 0, np.zeros((0, 4), np.float32), np.zeros(0, np.int64)),
+              FrameTruth("ir/IR_DRONE_011", 0, np.array([[10, 10, 20, 20]], np.float32), np.zeros(1, np.int64))]
+    bird = np.array([[50, 50, 60, 60]], np.float32)
+
+    def predictions(bird_class: int) -> list[FramePredictions]:
+        return [FramePredictions("ir/IR_BIRD_011", 0, bird, np.array([0.9], np.float32), np.array([bird_class])),
+                FramePredictions("ir/IR_DRONE_011", 0, truths[1].boxes_xyxy, np.array([0.8], np.float32),
+                                 np.zeros(1, np.int64))]
+
+    as_bird, as_drone = ablation.score(truths, predictions(1)), ablation.score(truths, predictions(0))
+    assert as_bird["fppi_confusers"] == 0.0 and as_drone["fppi_confusers"] == 1.0
+    assert as_bird["ap50"] == pytest.approx(1.0) and as_bird["recall"] == 1.0
