@@ -38,6 +38,7 @@ from transvisdrone.api import Detector
 from transvisdrone.data.config import default_cache_dir
 from transvisdrone.data.dataset_yaml import load_dataset_spec
 from transvisdrone.data.sources import load_split
+from transvisdrone.data.video import Video
 from transvisdrone.evaluation import EvalSettings, evaluate_videos, scored_frames
 from transvisdrone.metrics import evaluate
 from transvisdrone.metrics_frames import FramePredictions, FrameTruth
@@ -51,6 +52,8 @@ FPPI_CONF = 0.25
 CACHE_MAX_SIDE = 320
 PEER = "yolov8n-peer"
 DRONE = 0  # class index of the drone in every data YAML of these benchmarks
+DATA_CONFUSER_CLASSES = "configs/svanstrom-4class.yaml"  # the same videos, confuser objects labelled
+OBJECT_MARGIN = 10.0  # px: a false alarm whose centre is this close to the confuser's box is on it
 
 
 def train_arms(arms: list[str], hours: float, runs: Path) -> None:
@@ -83,8 +86,40 @@ def drone_only(predictions: list[FramePredictions]) -> list[FramePredictions]:
     return kept
 
 
-def score(truths: list[FrameTruth], predictions: list[FramePredictions]) -> dict[str, object]:
-    """The table's metrics of one detector's drone detections on the scored frames."""
+def confuser_class(name: str) -> str:
+    """`bird`, `airplane` or `helicopter`, from a confuser video's name (`ir/IR_BIRD_011`)."""
+    return Path(name).name.split("_")[1].lower()
+
+
+def on_object(box_xyxy: np.ndarray, objects_xyxy: np.ndarray, margin: float = OBJECT_MARGIN) -> bool:
+    """Whether the centre of `box_xyxy` lies on one of `objects_xyxy` [n, 4], grown by `margin` px."""
+    centre = (box_xyxy[:2] + box_xyxy[2:]) / 2
+    return bool(((centre >= objects_xyxy[:, :2] - margin) & (centre <= objects_xyxy[:, 2:] + margin)).all(1).any())
+
+
+def false_alarm_breakdown(confuser: list[FramePredictions], objects: dict[str, Video]) -> dict[str, object]:
+    """False alarms (drone detections at FPPI_CONF) per frame by confuser class, and the share of
+    them that sit on the confuser's own object, from the videos of `configs/svanstrom-4class.yaml`."""
+    frames: dict[str, int] = {}
+    alarms: dict[str, int] = {}
+    on, total = 0, 0
+    for p in confuser:
+        kind = confuser_class(p.video)
+        boxes = p.boxes_xyxy[p.scores >= FPPI_CONF]
+        frames[kind] = frames.get(kind, 0) + 1
+        alarms[kind] = alarms.get(kind, 0) + len(boxes)
+        video = objects.get(p.video)
+        known = video.boxes(p.frame)[0] if video is not None else np.zeros((0, 4), np.float32)
+        on += sum(on_object(b, known) for b in boxes)
+        total += len(boxes)
+    return {"fppi_by_confuser": {k: alarms[k] / frames[k] for k in sorted(frames)},
+            "false_alarms_on_object": on / total if total else None}
+
+
+def score(truths: list[FrameTruth], predictions: list[FramePredictions],
+          objects: dict[str, Video] | None = None) -> dict[str, object]:
+    """The table's metrics of one detector's drone detections on the scored frames; `objects`
+    (confuser videos by name, labelled with their own objects) locates the false alarms."""
     predictions = drone_only(predictions)
     metrics = evaluate(truths, predictions)
     confuser = [p for p in predictions if is_confuser(p.video)]
@@ -92,6 +127,7 @@ def score(truths: list[FrameTruth], predictions: list[FramePredictions]) -> dict
     return {"ap50": metrics.ap50, "ap50_coco": metrics.ap50_coco, "precision": metrics.precision,
             "recall": metrics.recall, "conf_best_f1": metrics.conf_best_f1,
             "fppi_confusers": false_alarms / max(len(confuser), 1), "confuser_frames": len(confuser),
+            **false_alarm_breakdown(confuser, objects or {}),
             "scored_frames": metrics.frames, "targets": metrics.targets, "recall_by_size": metrics.recall_by_size,
             "targets_by_size": metrics.targets_by_size}
 
@@ -137,21 +173,21 @@ def peer_fps(weights: str, fps_frames: list[np.ndarray]) -> float:
     return (len(fps_frames) - 10) / (time.perf_counter() - begin)
 
 
-def evaluate_arm(run: Path, videos: list, every: int) -> dict[str, object]:
+def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video]) -> dict[str, object]:
     detector = Detector.from_weights(run / "best.safetensors")
     budget = training_budget(run)
     result = evaluate_videos(detector, videos, every, EvalSettings(img_size=budget["img_size"]), progress=True)
-    return {**budget, **score(result.truths, result.predictions)}
+    return {**budget, **score(result.truths, result.predictions, objects)}
 
 
-def evaluate_peer(weights: str, videos: list, every: int) -> dict[str, object]:
+def evaluate_peer(weights: str, videos: list, every: int, objects: dict[str, Video]) -> dict[str, object]:
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from peer_yolov8 import predict_videos  # Ultralytics: benchmark environment only
 
     frames = {v.name: scored_frames(v, every) for v in videos}
     predictions, _ = predict_videos(weights, videos, frames, img_size=CACHE_MAX_SIDE)
     truths = [FrameTruth(v.name, f, *v.boxes(f)) for v in videos for f in frames[v.name]]
-    return {"img_size": CACHE_MAX_SIDE, "num_frames": 1, **score(truths, predictions)}
+    return {"img_size": CACHE_MAX_SIDE, "num_frames": 1, **score(truths, predictions, objects)}
 
 
 def _fmt(value: object, digits: int = 3) -> str:
@@ -173,17 +209,34 @@ def format_table(results: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
-def validation_videos() -> list:
-    return load_split(load_dataset_spec(ROOT / DATA), "val", default_cache_dir(), cache_max_side=CACHE_MAX_SIDE)
+def format_false_alarms(results: dict[str, dict]) -> str:
+    """The Markdown table of where the false alarms fall, for the rows that located them."""
+    rows = {arm: r for arm, r in results.items() if "fppi_by_confuser" in r}
+    if not rows:
+        return ""
+    kinds = sorted({k for r in rows.values() for k in r["fppi_by_confuser"]})
+    head = ("| arm | " + " | ".join(f"FPPI {k} @{FPPI_CONF}" for k in kinds) + " | FPPI all | "
+            "share on the confuser's own object |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for arm, r in rows.items():
+        cells = [arm] + [_fmt(r["fppi_by_confuser"].get(k), 3) for k in kinds]
+        cells += [_fmt(r["fppi_confusers"], 3), _fmt(r["false_alarms_on_object"], 2)]
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+    return "\n".join(lines)
+
+
+def validation_videos(data: str = DATA) -> list[Video]:
+    return load_split(load_dataset_spec(ROOT / data), "val", default_cache_dir(), cache_max_side=CACHE_MAX_SIDE)
 
 
 def evaluate_runs(runs: list[Path], peer: str | None, every: int, out: Path) -> None:
     """Score each run folder (and the peer's weights) on the validation split; one JSON per row in `out`."""
     videos = validation_videos()
+    objects = {v.name: v for v in validation_videos(DATA_CONFUSER_CLASSES) if is_confuser(v.name)}
     out.mkdir(parents=True, exist_ok=True)
-    rows = [(run.name, lambda run=run: evaluate_arm(run, videos, every)) for run in runs]
+    rows = [(run.name, lambda run=run: evaluate_arm(run, videos, every, objects)) for run in runs]
     if peer:
-        rows.append((PEER, lambda: evaluate_peer(peer, videos, every)))
+        rows.append((PEER, lambda: evaluate_peer(peer, videos, every, objects)))
     for name, scored in rows:
         print(f"evaluating {name}", flush=True)
         row = {"every": every, "threads": torch.get_num_threads(), "fps": None, **scored()}
@@ -241,6 +294,7 @@ def main() -> None:
         files = {f.stem: json.loads(f.read_text()) for f in sorted((ROOT / args.results).glob("*.json"))}
         names = [n for n in args.order if n in files] + [n for n in files if n not in args.order]
         print(format_table({n: files[n] for n in names}))
+        print("\n" + format_false_alarms({n: files[n] for n in names}))
 
 
 if __name__ == "__main__":

@@ -44,6 +44,13 @@ def test_confuser_classes_label_each_confuser_object_with_its_class(shared_data:
                 assert (root / row["object_boxes"]).is_file()
 
 
+class BirdVideo:
+    """Stands in for a confuser video labelled with its own object (`configs/svanstrom-4class.yaml`)."""
+
+    def boxes(self, frame: int) -> tuple[np.ndarray, np.ndarray]:
+        return np.array([[48, 48, 62, 62]], np.float32), np.ones(1, np.int64)
+
+
 def test_drone_only_scoring_ignores_confuser_class_detections() -> None:
     ablation = load_script(ROOT / "benchmarks" / "ablation.py")
     truths = [FrameTruth("ir/IR_BIRD_011", 0, np.zeros((0, 4), np.float32), np.zeros(0, np.int64)),
@@ -55,6 +62,9 @@ def test_drone_only_scoring_ignores_confuser_class_detections() -> None:
                 FramePredictions("ir/IR_DRONE_011", 0, truths[1].boxes_xyxy, np.array([0.8], np.float32),
                                  np.zeros(1, np.int64))]
 
-    as_bird, as_drone = ablation.score(truths, predictions(1)), ablation.score(truths, predictions(0))
+    objects = {"ir/IR_BIRD_011": BirdVideo()}
+    as_bird, as_drone = (ablation.score(truths, predictions(c), objects) for c in (1, 0))
     assert as_bird["fppi_confusers"] == 0.0 and as_drone["fppi_confusers"] == 1.0
     assert as_bird["ap50"] == pytest.approx(1.0) and as_bird["recall"] == 1.0
+    assert as_drone["fppi_by_confuser"] == {"bird": 1.0} and as_drone["false_alarms_on_object"] == 1.0
+    assert as_bird["false_alarms_on_object"] is None  # no false alarm to locate
