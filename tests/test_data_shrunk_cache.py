@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from transvisdrone.api import Detector
+from transvisdrone.cli import main
 from transvisdrone.config import ModelConfig
 from transvisdrone.data.cache import cache_folder
 from transvisdrone.data.config import AugmentConfig, DataConfig
@@ -31,6 +32,13 @@ def test_shrunk_cache_stores_small_frames_and_keeps_label_pixels(synth_yaml: Pat
     assert frames_file.stat().st_size == video.num_frames * 48 * 64 * 3
     full = load_split(load_dataset_spec(synth_yaml), "train", cache_dir)[0]
     assert full.frame(5).shape == (96, 128, 3)  # a separate full-size entry, not overwritten
+
+
+def test_data_check_can_use_the_training_cache_size(synth_yaml: Path, tmp_path: Path) -> None:
+    cache = tmp_path / "cache"
+    assert main(["data", "check", str(synth_yaml), "--cache-dir", str(cache), "--cache-max-side", "64"]) == 0
+    folders = [f.name for f in cache.iterdir()]
+    assert folders and all(name.endswith("-64") for name in folders)  # no full-size entry decoded
 
 
 @pytest.mark.parametrize("mosaic", [0.0, 1.0])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import os
 from pathlib import Path
 
@@ -9,6 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
+from transvisdrone.data import cache
 from transvisdrone.data.cache import cache_folder
 from transvisdrone.data.readers import ImageSequenceReader, VideoFileReader
 from transvisdrone.errors import DataError
@@ -117,6 +119,21 @@ def test_corrupt_truncated_and_out_of_range(tmp_path: Path, cache_dir: str) -> N
         VideoFileReader(tmp_path / "absent.mp4", cache_dir).frame(0)
     with pytest.raises(DataError, match=r"frame 30 is beyond the video \(30 frames"):
         VideoFileReader(good, cache_dir).frame(30)
+
+
+def test_full_disk_while_caching_is_an_error_naming_the_video(
+    tmp_path: Path, cache_dir: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    video = tmp_path / "big.mp4"
+    _write_video(video, 5)
+
+    def no_space(*args: object) -> None:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(cache, "_decode", no_space)
+    with pytest.raises(DataError, match=r"big.mp4: cannot write its decoded-frame cache .*: No space left"):
+        VideoFileReader(video, cache_dir).frame(0)
+    assert not list(Path(cache_dir).glob("big-*/frames.u8*"))  # no half-written entry left
 
 
 def test_frame_folder_sorted_by_frame_number(tmp_path: Path) -> None:

@@ -78,6 +78,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     bench.add_argument("--json", action="store_true", help="print the result as JSON")
     for q in (check, show, bench):
         q.add_argument("--cache-dir", default=default_cache_dir(), help="decoded-frame cache folder")
+        q.add_argument("--cache-max-side", type=int, help="decode frames shrunk to this longer side, as "
+                       "training's data.cache_max_side does (reuses its cache; default: full size)")
     p.set_defaults(func=run)
 
 
@@ -98,7 +100,7 @@ def _check(args: argparse.Namespace) -> int:
     stats = {}
     for split, entries in spec.splits.items():
         if entries:
-            videos = load_split(spec, split, args.cache_dir, issues)
+            videos = load_split(spec, split, args.cache_dir, issues, args.cache_max_side)
             issues.messages += missing_frames(videos)
             stats[split] = split_stats(videos)
     if args.json:
@@ -113,7 +115,7 @@ def _check(args: argparse.Namespace) -> int:
 def _find(args: argparse.Namespace) -> tuple[Video, list[Video]]:
     spec = load_dataset_spec(args.data)
     for split in [args.split] if args.split else [s for s in SPLITS if spec.splits[s]]:
-        videos = load_split(spec, split, args.cache_dir)
+        videos = load_split(spec, split, args.cache_dir, cache_max_side=args.cache_max_side)
         for video in videos:
             if args.video in (video.name, Path(video.name).name):
                 return video, videos
@@ -128,7 +130,8 @@ def _show(args: argparse.Namespace) -> int:
         )
     if args.clip:
         cfg = DataConfig(
-            img_size=args.img_size, num_frames=args.num_frames, cache_dir=args.cache_dir, seed=args.seed
+            img_size=args.img_size, num_frames=args.num_frames, cache_dir=args.cache_dir, seed=args.seed,
+            cache_max_side=args.cache_max_side,
         )
         dataset = ClipDataset(videos, cfg, train=not args.no_augment)
         rng = None if args.no_augment else np.random.default_rng([args.seed, 0, args.frame])
@@ -146,7 +149,8 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    cfg = DataConfig(img_size=args.img_size, num_frames=args.num_frames, cache_dir=args.cache_dir)
+    cfg = DataConfig(img_size=args.img_size, num_frames=args.num_frames, cache_dir=args.cache_dir,
+                     cache_max_side=args.cache_max_side)
     dataset = build_dataset(args.data, args.split, cfg, train=not args.eval)
     result = loader_throughput(build_loader(dataset, args.batch, args.workers, shuffle=True), args.batches)
     result.update(

@@ -137,6 +137,11 @@ def build_cache(source: Path, folder: Path, max_side: int | None = None) -> Cach
             grey = False
             n, h, w, fps = _decode(source, tmp, grey, max_side)
         os.replace(tmp, folder / "frames.u8")
+    except OSError as err:
+        raise DataError(
+            f"{source}: cannot write its decoded-frame cache in {folder.parent}: {err.strerror or err} "
+            f"(free disk space, pick another --cache-dir, or shrink the cache with cache_max_side)"
+        ) from None
     finally:
         tmp.unlink(missing_ok=True)
     meta = CacheMeta(str(source.resolve()), stat.st_size, stat.st_mtime_ns, n, h, w, 1 if grey else 3, fps,
