@@ -17,7 +17,10 @@ drones and confusers together, one JSON per row under `benchmarks/ablation/resul
 single-stream FPS, one model at a time (on an idle machine); `table`
 prints the Markdown table of `benchmarks/RESULTS.md`: AP50 (11-point, the paper's; and COCO
 101-point), P/R at best F1, the false positives per frame on the bird/airplane/helicopter videos at
-confidence 0.25, recall by box size, and single-stream FPS on this machine.
+confidence 0.25, recall by box size, and single-stream FPS on this machine; and a second table of
+where the false alarms fall (per confuser class, and the share on the confuser's own object, whose
+box `configs/svanstrom-4class.yaml` reads from `NAME.objects.txt`). Only drone detections (class 0)
+are scored, so a detector trained with the confusers as classes of their own is scored alike.
 """
 
 from __future__ import annotations
@@ -54,6 +57,7 @@ PEER = "yolov8n-peer"
 DRONE = 0  # class index of the drone in every data YAML of these benchmarks
 DATA_CONFUSER_CLASSES = "configs/svanstrom-4class.yaml"  # the same videos, confuser objects labelled
 OBJECT_MARGIN = 10.0  # px: a false alarm whose centre is this close to the confuser's box is on it
+BUDGET_KEYS = ("epochs", "train_minutes", "clips", "frames_seen", "img_size", "num_frames", "consistent")
 
 
 def train_arms(arms: list[str], hours: float, runs: Path) -> None:
@@ -173,9 +177,15 @@ def peer_fps(weights: str, fps_frames: list[np.ndarray]) -> float:
     return (len(fps_frames) - 10) / (time.perf_counter() - begin)
 
 
-def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video]) -> dict[str, object]:
+def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video], out: Path) -> dict[str, object]:
+    """Score `run`; a run folder that holds only its weights (its training log gone) keeps the
+    training budget of its earlier row in `out`."""
     detector = Detector.from_weights(run / "best.safetensors")
-    budget = training_budget(run)
+    earlier = out / f"{run.name}.json"
+    if not (run / "results.csv").is_file() and earlier.is_file():
+        budget = {k: json.loads(earlier.read_text())[k] for k in BUDGET_KEYS}
+    else:
+        budget = training_budget(run)
     result = evaluate_videos(detector, videos, every, EvalSettings(img_size=budget["img_size"]), progress=True)
     return {**budget, **score(result.truths, result.predictions, objects)}
 
@@ -234,7 +244,7 @@ def evaluate_runs(runs: list[Path], peer: str | None, every: int, out: Path) -> 
     videos = validation_videos()
     objects = {v.name: v for v in validation_videos(DATA_CONFUSER_CLASSES) if is_confuser(v.name)}
     out.mkdir(parents=True, exist_ok=True)
-    rows = [(run.name, lambda run=run: evaluate_arm(run, videos, every, objects)) for run in runs]
+    rows = [(run.name, lambda run=run: evaluate_arm(run, videos, every, objects, out)) for run in runs]
     if peer:
         rows.append((PEER, lambda: evaluate_peer(peer, videos, every, objects)))
     for name, scored in rows:
