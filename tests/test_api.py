@@ -8,6 +8,7 @@ from transvisdrone.api import Detector, frame_to_tensor
 from transvisdrone.config import ModelConfig
 from transvisdrone.data.clips import clip_indices
 from transvisdrone.data.letterbox import letterbox_params
+from transvisdrone.errors import ConfigError
 from transvisdrone.postprocess import postprocess
 
 
@@ -49,3 +50,24 @@ def test_predict_takes_grey_frames_and_rejects_bad_shapes():
     assert len(det.predict(np.zeros((2, 64, 64), np.uint8), img_size=64)) == 2
     with pytest.raises(ValueError, match="H x W x 3"):
         det.predict([np.zeros((64, 64, 4), np.uint8)], img_size=64)
+
+
+def test_classes_are_chosen_by_name_or_index():
+    torch.manual_seed(0)
+    cfg = ModelConfig.preset("n", num_frames=1, width_multiple=0.125, num_classes=2, names=["drone", "bird"])
+    assert cfg.class_indices(["bird"]) == (1,) and cfg.class_indices(["0", 1]) == (0, 1)
+    assert cfg.class_indices(None) is None
+    with pytest.raises(ConfigError, match=r"class 'plane' is not one of the model's classes \['drone', 'bird'\]"):
+        cfg.class_indices(["plane"])
+    with pytest.raises(ConfigError, match="class '2' is not one"):
+        cfg.class_indices(["2"])
+    det = Detector.from_config(cfg)
+    with torch.no_grad():
+        for conv in det.model.head.m:
+            conv.bias.normal_(0.0, 2.0)
+    frames = np.random.default_rng(0).integers(0, 255, (2, 64, 64, 3), dtype=np.uint8)
+    every = det.predict(frames, img_size=64, conf=0.2)
+    birds = det.predict(frames, img_size=64, conf=0.2, classes=["bird"])
+    assert {0, 1} <= set(np.concatenate([d.classes for d in every]).tolist())
+    for all_classes, only in zip(every, birds, strict=True):
+        assert only.classes.tolist() == [1] * len(only) and len(only) == int((all_classes.classes == 1).sum())

@@ -121,3 +121,10 @@ def test_missing_source_and_weights_fail_with_a_message(setup, tmp_path, capsys)
     assert "none.mp4" in capsys.readouterr().err
     assert main(["detect", str(setup[1]), "--weights", str(tmp_path / "none.safetensors")]) == 2
     assert "none.safetensors" in capsys.readouterr().err
+
+
+def test_classes_option_by_name_and_unknown_class(setup, tmp_path, capsys):
+    assert detect(setup, tmp_path, "--classes", "drone") == 0  # the tiny model's one class
+    assert all(json.loads(line)["scores"] for line in (tmp_path / "clip.jsonl").read_text().splitlines())
+    assert detect(setup, tmp_path, "--classes", "bird") == 2
+    assert "class 'bird' is not one of the model's classes ['drone']" in capsys.readouterr().err

@@ -51,6 +51,16 @@ def test_postprocess_keeps_known_boxes_and_applies_class_aware_nms():
     assert len(strict) == 3  # the 16x30 box overlapping A is now suppressed, the class-1 box is not
 
 
+def test_class_filter_keeps_the_named_classes_only():
+    raw = empty_raw()
+    place(raw, 0, 0, 3, 5, cls=0)  # a drone
+    place(raw, 2, 0, 1, 1, cls=1)  # a bird
+    drones = postprocess(raw, ANCHORS, STRIDES, classes=[0])[0]
+    assert drones.classes.tolist() == [0] and drones.boxes_xyxy.shape == (1, 4) and drones.scores.shape == (1,)
+    assert postprocess(raw, ANCHORS, STRIDES, classes=[1])[0].classes.tolist() == [1]
+    assert len(postprocess(raw, ANCHORS, STRIDES, classes=None)[0]) == 2
+
+
 def test_confidence_filter_and_max_detections():
     raw = empty_raw()
     place(raw, 0, 0, 3, 5, cls=0, obj_logit=-2.0)  # score ~0.12

@@ -124,7 +124,21 @@ def test_evaluate_videos_counts(synth_yaml: Path, weights: Path) -> None:
     assert set(result.fps) == {v.name for v in videos}
 
 
-@pytest.mark.parametrize("case", ["missing_weights", "missing_split", "no_inputs", "bad_predictions"])
+def test_evaluation_scores_only_the_chosen_classes(synth_yaml: Path) -> None:
+    torch.manual_seed(0)
+    cfg = ModelConfig.preset("n", num_frames=3, width_multiple=0.125, num_classes=2, names=["drone", "bird"])
+    detector = Detector.from_config(cfg)
+    with torch.no_grad():
+        for conv in detector.model.head.m:
+            conv.bias.normal_(0.0, 2.0)
+    video = load_split(load_dataset_spec(synth_yaml), "val")[0]
+    every, _ = detect_video(detector, video, [0, 5, 10], EvalSettings(img_size=128, conf=0.1))
+    birds, _ = detect_video(detector, video, [0, 5, 10], EvalSettings(img_size=128, conf=0.1, classes=(1,)))
+    assert {0, 1} <= set(np.concatenate([d.classes for d in every]).tolist())
+    assert [d.classes.tolist() for d in birds] == [[1] * int((d.classes == 1).sum()) for d in every]
+
+
+@pytest.mark.parametrize("case", ["missing_weights", "missing_split", "no_inputs", "bad_predictions", "bad_class"])
 def test_errors_exit_2(case: str, synth_yaml: Path, weights: Path, tmp_path: Path,
                        capsys: pytest.CaptureFixture[str]) -> None:
     base = ["val", "--out", str(tmp_path / "out"), "--no-progress", "--img", "128"]
@@ -134,9 +148,10 @@ def test_errors_exit_2(case: str, synth_yaml: Path, weights: Path, tmp_path: Pat
         "missing_split": base + ["--weights", str(weights), "--data", str(synth_yaml), "--split", "holdout"],
         "no_inputs": base,
         "bad_predictions": base + ["--predictions", str(tmp_path / "none.json")],
+        "bad_class": base + ["--weights", str(weights), "--data", str(synth_yaml), "--classes", "bird"],
     }[case]
     assert main(argv) == 2
     err = capsys.readouterr().err
     named = {"missing_weights": "none.safetensors", "missing_split": "holdout", "no_inputs": "--data",
-             "bad_predictions": "none.json"}[case]
+             "bad_predictions": "none.json", "bad_class": "'bird'"}[case]
     assert "error" in err and named in err

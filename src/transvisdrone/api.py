@@ -60,7 +60,8 @@ class Detector:
 
     @torch.inference_mode()
     def predict(self, frames: Sequence[np.ndarray] | np.ndarray, img_size: int = 640, conf: float = 0.25,
-                iou: float = 0.45, max_detections: int = 300, batch_size: int = 8) -> list[Detections]:
+                iou: float = 0.45, max_detections: int = 300, batch_size: int = 8,
+                classes: Sequence[int | str] | None = None) -> list[Detections]:
         """Detect in consecutive frames of one video; frame f is scored on the causal clip ending at f.
 
         Each frame's backbone + neck features are computed once and reused by every clip it is in.
@@ -70,12 +71,14 @@ class Detector:
             img_size: Longer side of the network input, in pixels.
             conf: Score threshold; iou: NMS IoU threshold; max_detections: kept per frame.
             batch_size: Frames per backbone batch and clips per temporal batch.
+            classes: Report only these classes, by name (`["drone"]`) or index (None: all).
 
         Returns:
             One `Detections` per frame, boxes in original-frame pixels.
         """
         if len(frames) == 0:
             return []
+        indices = self.cfg.class_indices(classes)
         box = letterbox_params(frames[0].shape[:2], img_size, max(self.cfg.strides), square=False)
         feats = self._features(frames, box, batch_size)  # per level [N, C, H, W]
         results: list[Detections] = []
@@ -87,17 +90,17 @@ class Detector:
             last = [level.view(len(ends), t, *level.shape[1:])[:, -1] for level in mixed]  # B,C,H,W
             raw = self.model.head(last)
             results += postprocess(raw, self.model.head.anchors, self.cfg.strides, [box] * len(ends), conf, iou,
-                                   max_detections)
+                                   max_detections, indices)
         return results
 
     def stream(self, source: str | int | Path | Iterable[np.ndarray], img_size: int = 640, conf: float = 0.25,
                iou: float = 0.45, max_detections: int = 300, track: bool = False,
-               cache_layers: bool = False) -> Iterator[FrameResult]:
+               cache_layers: bool = False, classes: Sequence[int | str] | None = None) -> Iterator[FrameResult]:
         """Detect frame by frame as frames arrive, each on its causal clip (`stream.StreamingDetector`).
 
         Args:
             source: Video file, frame folder or glob, camera index, stream URL, or BGR frames.
-            img_size, conf, iou, max_detections: As for `predict`.
+            img_size, conf, iou, max_detections, classes: As for `predict`.
             track: Link detections into tracks (`track.ByteTracker`); results then carry track ids.
             cache_layers: Causal models: cache every temporal layer (faster, not the clip model exactly).
 
@@ -111,7 +114,7 @@ class Detector:
         tracker = ByteTracker.for_threshold(conf) if track else None
         engine = StreamingDetector.from_model(self.model, cache_layers=cache_layers, img_size=img_size,
                                               conf=tracker.low if tracker else conf, iou=iou,
-                                              max_detections=max_detections)
+                                              max_detections=max_detections, classes=self.cfg.class_indices(classes))
         with open_source(source) as frames:
             yield from stream_frames(engine, frames, tracker)
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
@@ -115,6 +116,23 @@ class ModelConfig:
             raise ConfigError("every level needs the same number of (w, h) anchor pairs")
         if len(self.temporal.window_size) != 3 or len(self.temporal.shift_size) != 3:
             raise ConfigError("temporal window_size and shift_size are (t, h, w) triples")
+
+    def class_indices(self, classes: Sequence[int | str] | None) -> tuple[int, ...] | None:
+        """Indices of `classes`, given by name (`drone`) or index (`0`, also as text); None stays None.
+
+        Raises:
+            ConfigError: A class the model does not have.
+        """
+        if classes is None:
+            return None
+        indices = []
+        for c in classes:
+            text = str(c)
+            index = self.names.index(text) if text in self.names else int(text) if text.isdigit() else -1
+            if not 0 <= index < self.num_classes:
+                raise ConfigError(f"class {c!r} is not one of the model's classes {self.names} (or their indices)")
+            indices.append(index)
+        return tuple(indices)
 
     @property
     def num_levels(self) -> int:

@@ -37,6 +37,7 @@ class EvalSettings:
         iou: NMS IoU threshold.
         batch_size: Frames per backbone batch and clips per temporal batch.
         max_detections: Detections kept per frame.
+        classes: Score only detections of these class indices (None: all).
     """
 
     img_size: int = 640
@@ -44,6 +45,7 @@ class EvalSettings:
     iou: float = 0.6
     batch_size: int = 8
     max_detections: int = 300
+    classes: tuple[int, ...] | None = None
 
 
 @dataclass
@@ -106,7 +108,7 @@ def _run_clips(detector: Detector, store: dict[int, list[torch.Tensor]], clips: 
     last = [x.view(len(clips), t, *x.shape[1:])[:, -1] for x in mixed]  # per level [B, C, H, W]
     raw = model.head(last)
     return postprocess(raw, model.head.anchors, detector.cfg.strides, [box] * len(clips), settings.conf,
-                       settings.iou, settings.max_detections)
+                       settings.iou, settings.max_detections, settings.classes)
 
 
 @torch.inference_mode()

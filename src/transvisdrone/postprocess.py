@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,7 +49,8 @@ def decode_predictions(raw_levels: list[torch.Tensor], anchors: torch.Tensor,
 
 def postprocess(raw_levels: list[torch.Tensor], anchors: torch.Tensor, strides: tuple[int, ...],
                 letterboxes: list[Letterbox] | None = None, conf_threshold: float = 0.25,
-                iou_threshold: float = 0.45, max_detections: int = 300) -> list[Detections]:
+                iou_threshold: float = 0.45, max_detections: int = 300,
+                classes: Collection[int] | None = None) -> list[Detections]:
     """Decode, confidence filter, class-aware NMS, and map boxes back through the letterbox.
 
     Args:
@@ -59,6 +61,8 @@ def postprocess(raw_levels: list[torch.Tensor], anchors: torch.Tensor, strides: 
         conf_threshold: Minimum score.
         iou_threshold: NMS IoU threshold.
         max_detections: Kept per image.
+        classes: Keep only detections of these class indices (None: all). NMS is per class, so this
+            equals filtering the output (YOLOv5's `--classes`).
 
     Returns:
         One `Detections` per image, in order.
@@ -68,6 +72,8 @@ def postprocess(raw_levels: list[torch.Tensor], anchors: torch.Tensor, strides: 
     results = []
     for i, det in enumerate(kept):
         det = det.float().cpu().numpy()
+        if classes is not None:
+            det = det[np.isin(det[:, 5].astype(np.int64), list(classes))]
         boxes = det[:, :4] if letterboxes is None else letterboxes[i].to_original(det[:, :4])
         results.append(Detections(boxes.astype(np.float32), det[:, 4], det[:, 5].astype(np.int64)))
     return results

@@ -9,7 +9,7 @@ scored on the same clip as in training and evaluation.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Collection, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
@@ -100,6 +100,7 @@ class StreamingDetector:
         num_streams: Streams stepped together by `update`.
         img_size: Longer side of the network input in pixels (fixed by exported backends).
         conf: Score threshold; iou: NMS IoU threshold; max_detections: kept per frame.
+        classes: Report only these class indices (None: all).
         square: Letterbox to img_size x img_size; default only for several streams (they are
             batched, so their inputs must agree) and for fixed-size backends.
         profile: Accumulate seconds per stage in `timings` (synchronising the device).
@@ -107,14 +108,14 @@ class StreamingDetector:
 
     def __init__(self, backend: StreamBackend, num_streams: int = 1, img_size: int = 640, conf: float = 0.25,
                  iou: float = 0.45, max_detections: int = 300, square: bool | None = None,
-                 profile: bool = False) -> None:
+                 profile: bool = False, classes: Collection[int] | None = None) -> None:
         self.backend = backend
         self.num_streams = num_streams
         if backend.input_size is not None:
             img_size, square = max(backend.input_size), True
         self.img_size = img_size
         self.square = num_streams > 1 if square is None else square
-        self.conf, self.iou, self.max_detections = conf, iou, max_detections
+        self.conf, self.iou, self.max_detections, self.classes = conf, iou, max_detections, classes
         self.profile = profile
         self.timings = dict.fromkeys(STAGES, 0.0)
         self.reset()
@@ -178,7 +179,7 @@ class StreamingDetector:
             raw = self.backend.head(feats)
         with self._stage("nms"):
             return postprocess(raw, self.backend.anchors, self.backend.strides, boxes, self.conf, self.iou,
-                               self.max_detections)
+                               self.max_detections, self.classes)
 
     def __call__(self, frame: np.ndarray) -> Detections:
         """The next frame of a single-stream engine -> its `Detections`."""

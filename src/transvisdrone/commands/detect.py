@@ -26,6 +26,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
                    help="network input size, longer side (default: the size the weights were trained at)")
     p.add_argument("--conf", type=float, default=0.25, help="score threshold (default 0.25)")
     p.add_argument("--iou", type=float, default=0.45, help="NMS IoU threshold (default 0.45)")
+    p.add_argument("--classes", nargs="+", help="report only these classes, by name or index (e.g. drone)")
     p.add_argument("--out", default="runs/detect", help="output folder (default runs/detect)")
     p.add_argument("--format", choices=FORMATS, default="jsonl", help="detections file format (default jsonl)")
     p.add_argument("--save-video", action="store_true", help="also write <out>/<source>.mp4 with boxes drawn")
@@ -50,16 +51,17 @@ def _engine(args: argparse.Namespace, conf: float) -> tuple[StreamingDetector, l
         if args.weights is None:
             raise ConfigError("--backend onnxruntime needs --weights: an export's .onnx.json or its folder")
         backend = OnnxStreamBackend(args.weights, args.device)
-        names, img = backend.cfg.names, args.img or 640  # an export's fixed input size overrides it
+        cfg, img = backend.cfg, args.img or 640  # an export's fixed input size overrides it
     else:
         from ..api import Detector
         from ..weights import trained_img_size, weights_or_shipped
 
         weights = weights_or_shipped(args.weights)
         detector = Detector.from_weights(weights, args.device)
-        backend, names = TorchStreamBackend(detector.model, cache_layers=args.cache_layers), detector.cfg.names
+        backend, cfg = TorchStreamBackend(detector.model, cache_layers=args.cache_layers), detector.cfg
         img = args.img or trained_img_size(weights)
-    return StreamingDetector(backend, img_size=img, conf=conf, iou=args.iou), names
+    engine = StreamingDetector(backend, img_size=img, conf=conf, iou=args.iou, classes=cfg.class_indices(args.classes))
+    return engine, cfg.names
 
 
 def run(args: argparse.Namespace) -> int:

@@ -29,6 +29,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
                    help="score every k-th frame of interest (default 4, the Dogfight protocol)")
     p.add_argument("--conf", type=float, default=0.001, help="score threshold before NMS (default 0.001)")
     p.add_argument("--iou", type=float, default=0.6, help="NMS IoU threshold (default 0.6)")
+    p.add_argument("--classes", nargs="+",
+                   help="score only these classes of the model, by name or index (e.g. drone)")
     p.add_argument("--batch", type=int, default=8, help="frames per backbone batch (default 8)")
     p.add_argument("--device", default="cpu", help="torch device (default cpu)")
     p.add_argument("--cache-dir", default=default_cache_dir(), help="decoded-frame cache folder")
@@ -119,7 +121,8 @@ def _evaluate(args: argparse.Namespace
         raise ConfigError(f"{args.data}: no split {args.split!r}; it has {', '.join(spec.splits) or 'none'}")
     detector = Detector.from_weights(args.weights, args.device)
     videos = load_split(spec, args.split, args.cache_dir)
-    settings = EvalSettings(img_size=args.img, conf=args.conf, iou=args.iou, batch_size=args.batch)
+    settings = EvalSettings(img_size=args.img, conf=args.conf, iou=args.iou, batch_size=args.batch,
+                            classes=detector.cfg.class_indices(args.classes))
     result = evaluate_videos(detector, videos, args.every, settings, progress=not args.no_progress)
     write_predictions_file(args.out / "predictions.json", result.truths, result.predictions, result.fps)
     timing = {"fps": result.scored_per_second, "fps_processed": result.processed_per_second,
