@@ -43,7 +43,7 @@ from transvisdrone.data.dataset_yaml import load_dataset_spec
 from transvisdrone.data.sources import load_split
 from transvisdrone.data.video import Video
 from transvisdrone.evaluation import EvalSettings, evaluate_videos, scored_frames
-from transvisdrone.metrics import evaluate
+from transvisdrone.metrics import Curves, evaluate
 from transvisdrone.metrics_frames import FramePredictions, FrameTruth
 from transvisdrone.stream import StreamingDetector
 from transvisdrone.weights import trained_img_size
@@ -57,6 +57,7 @@ PEER = "yolov8n-peer"
 DRONE = 0  # class index of the drone in every data YAML of these benchmarks
 DATA_CONFUSER_CLASSES = "configs/svanstrom-4class.yaml"  # the same videos, confuser objects labelled
 OBJECT_MARGIN = 10.0  # px: a false alarm whose centre is this close to the confuser's box is on it
+RECALL_AT_FPPI = (0.1, 0.01)  # false alarms per confuser frame at which recall is also reported
 BUDGET_KEYS = ("epochs", "train_minutes", "clips", "frames_seen", "img_size", "num_frames", "consistent")
 
 
@@ -120,6 +121,16 @@ def false_alarm_breakdown(confuser: list[FramePredictions], objects: dict[str, V
             "false_alarms_on_object": on / total if total else None}
 
 
+def recall_at_fppi(curves: Curves, confuser_scores: np.ndarray, confuser_frames: int, fppi: float) -> float:
+    """Recall at the lowest confidence that keeps false alarms on the confuser frames to `fppi` per
+    frame: an operating point that does not depend on how a detector's scores are scaled."""
+    allowed = int(fppi * confuser_frames)
+    ranked = np.sort(confuser_scores)[::-1]
+    threshold = ranked[allowed] if len(ranked) > allowed else -1.0  # keep scores above it
+    above = curves.confidence > threshold
+    return float(curves.recall[above][-1]) if above.any() else 0.0
+
+
 def score(truths: list[FrameTruth], predictions: list[FramePredictions],
           objects: dict[str, Video] | None = None) -> dict[str, object]:
     """The table's metrics of one detector's drone detections on the scored frames; `objects`
@@ -128,10 +139,12 @@ def score(truths: list[FrameTruth], predictions: list[FramePredictions],
     metrics = evaluate(truths, predictions)
     confuser = [p for p in predictions if is_confuser(p.video)]
     false_alarms = sum(int((p.scores >= FPPI_CONF).sum()) for p in confuser)
+    confuser_scores = np.concatenate([p.scores for p in confuser]) if confuser else np.zeros(0)
+    at_fppi = {str(f): recall_at_fppi(metrics.curves, confuser_scores, len(confuser), f) for f in RECALL_AT_FPPI}
     return {"ap50": metrics.ap50, "ap50_coco": metrics.ap50_coco, "precision": metrics.precision,
             "recall": metrics.recall, "conf_best_f1": metrics.conf_best_f1,
             "fppi_confusers": false_alarms / max(len(confuser), 1), "confuser_frames": len(confuser),
-            **false_alarm_breakdown(confuser, objects or {}),
+            **false_alarm_breakdown(confuser, objects or {}), "recall_at_fppi": at_fppi,
             "scored_frames": metrics.frames, "targets": metrics.targets, "recall_by_size": metrics.recall_by_size,
             "targets_by_size": metrics.targets_by_size}
 
@@ -226,11 +239,12 @@ def format_false_alarms(results: dict[str, dict]) -> str:
         return ""
     kinds = sorted({k for r in rows.values() for k in r["fppi_by_confuser"]})
     head = ("| arm | " + " | ".join(f"FPPI {k} @{FPPI_CONF}" for k in kinds) + " | FPPI all | "
-            "share on the confuser's own object |")
+            "share on the confuser's own object | " + " | ".join(f"R @ FPPI {f}" for f in RECALL_AT_FPPI) + " |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for arm, r in rows.items():
         cells = [arm] + [_fmt(r["fppi_by_confuser"].get(k), 3) for k in kinds]
         cells += [_fmt(r["fppi_confusers"], 3), _fmt(r["false_alarms_on_object"], 2)]
+        cells += [_fmt(r.get("recall_at_fppi", {}).get(str(f))) for f in RECALL_AT_FPPI]
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     return "\n".join(lines)
 

@@ -68,3 +68,7 @@ def test_drone_only_scoring_ignores_confuser_class_detections() -> None:
     assert as_bird["ap50"] == pytest.approx(1.0) and as_bird["recall"] == 1.0
     assert as_drone["fppi_by_confuser"] == {"bird": 1.0} and as_drone["false_alarms_on_object"] == 1.0
     assert as_bird["false_alarms_on_object"] is None  # no false alarm to locate
+    # recall at a false-alarm budget: the drone (0.8) ranks below the false alarm (0.9), which a
+    # budget of 0.1 per frame on one confuser frame does not allow
+    assert as_bird["recall_at_fppi"] == {"0.1": 1.0, "0.01": 1.0}
+    assert as_drone["recall_at_fppi"] == {"0.1": 0.0, "0.01": 0.0}
