@@ -1,4 +1,4 @@
-# Recipe of the second shipped weights, stage 1 of 2: TransVisDrone-n as a single-frame detector
+# Recipe of the shipped weights, stage 1 of 3: TransVisDrone-n as a single-frame detector
 # (T = 1, 320 px) from scratch on the Svanström development train split (real IR + visible drones,
 # bird/airplane/helicopter negatives), alone on a 2-core CPU at two threads. The ablation arm
 # benchmarks/ablation/t1.yaml with the whole machine for 72 minutes instead of half a core for 60.

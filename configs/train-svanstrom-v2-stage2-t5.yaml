@@ -1,4 +1,4 @@
-# Recipe of the second shipped weights, stage 2 of 2: the stage-1 single-frame weights
+# Recipe of the shipped weights, stage 2 of 3 (stage 3: benchmarks/ablation/v2-continue-neg60.yaml): the stage-1 single-frame weights
 # (configs/train-svanstrom-v2-stage1-t1.yaml) trained on as TransVisDrone-n, T = 5, 320 px (the
 # Video-Swin blocks start fresh), at half the learning rate and with the stage-1 anchors kept, on the
 # same real train split, alone on a 2-core CPU at two threads. The ablation arm

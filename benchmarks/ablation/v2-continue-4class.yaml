@@ -1,13 +1,12 @@
-# Experiment "v2-continue-4class": the shipped weights (configs/train-svanstrom-v2-stage2-t5.yaml)
+# Experiment "v2-continue-4class" (not shipped): the stage-2 weights (configs/train-svanstrom-v2-stage2-t5.yaml)
 # trained on as a four-class TransVisDrone-n (drone, bird, airplane, helicopter; the head's class
 # outputs start fresh), T = 5, 320 px on the real Svanström train split (no synthetic video) with
 # each confuser video's own object labelled as its class (configs/svanstrom-4class.yaml), at half
 # the learning rate of stage 2 and with its anchors kept. Of the clips about 40 % are centred on
 # drone frames and 55 % on confuser objects, with 5 % on frames known to be empty: the shares of
 # drone and confuser clips of v2-continue-neg60, run beside it (one thread each, same budget):
-#   mkdir -p runs/v2 && cp src/transvisdrone/assets/transvisdrone-n-t5-svanstrom.safetensors runs/v2/best.safetensors
 #   OMP_NUM_THREADS=1 transvisdrone train --data configs/svanstrom-4class.yaml \
-#       --config benchmarks/ablation/v2-continue-4class.yaml --weights runs/v2/best.safetensors \
+#       --config benchmarks/ablation/v2-continue-4class.yaml --weights runs/v2-stage2-t5/best.safetensors \
 #       --time 1.2 --device cpu --out runs/ablation/v2-continue-4class
 epochs: 30  # re-planned to the wall-clock budget (--time) after the first epoch
 batch: 8

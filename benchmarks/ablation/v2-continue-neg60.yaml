@@ -1,13 +1,13 @@
-# Experiment "v2-continue-neg60": the shipped weights (configs/train-svanstrom-v2-stage2-t5.yaml)
+# Experiment "v2-continue-neg60", stage 3 of 3 of the shipped weights: the stage-2 weights
+# (configs/train-svanstrom-v2-stage2-t5.yaml, shipped before these)
 # trained on as TransVisDrone-n, T = 5, 320 px on the real Svanström train split (no synthetic
 # video), with 60 % of the clips centred on frames known to hold no drone (mostly the bird /
 # airplane / helicopter videos), at half the learning rate of stage 2 and with its anchors kept.
 # Run beside v2-continue-4class (one thread each, same budget), which sees the same share of
 # drone and confuser clips but with the confusers' objects labelled as classes of their own
 # (benchmarks/RESULTS.md):
-#   mkdir -p runs/v2 && cp src/transvisdrone/assets/transvisdrone-n-t5-svanstrom.safetensors runs/v2/best.safetensors
 #   OMP_NUM_THREADS=1 transvisdrone train --data configs/svanstrom.yaml \
-#       --config benchmarks/ablation/v2-continue-neg60.yaml --weights runs/v2/best.safetensors \
+#       --config benchmarks/ablation/v2-continue-neg60.yaml --weights runs/v2-stage2-t5/best.safetensors \
 #       --time 1.2 --device cpu --out runs/ablation/v2-continue-neg60
 epochs: 30  # re-planned to the wall-clock budget (--time) after the first epoch
 batch: 8
