@@ -27,13 +27,13 @@ from typing import Any
 
 from ..config import load_yaml
 from ..errors import ConfigError
+from .formats.dogfight import DOGFIGHT_LABEL_SUFFIX
 from .presets import preset_splits
 
 FORMATS = ("dogfight", "yolo", "aot", "mot")
 SPLITS = ("train", "val", "test")
 _KEYS = {"format", "root", "names", "preset", "annotations", *SPLITS}
 _ENTRY_KEYS = {"path", "unlabelled", "span", "label_suffix", "class"}
-DOGFIGHT_LABEL_SUFFIX = ".txt"
 
 
 @dataclass(frozen=True)

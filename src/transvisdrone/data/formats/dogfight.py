@@ -17,8 +17,10 @@ import numpy as np
 from ...errors import DataError
 from ..labels import Labels
 
+DOGFIGHT_LABEL_SUFFIX = ".txt"
 
-def dogfight_label_path(video: Path, suffix: str = ".txt") -> Path:
+
+def dogfight_label_path(video: Path, suffix: str = DOGFIGHT_LABEL_SUFFIX) -> Path:
     """`NAME + suffix` (by default `NAME.txt`) beside video file `NAME.mp4` or frame folder `NAME/`."""
     stem = video.stem if video.is_file() else video.name
     return video.parent / f"{stem}{suffix}"
