@@ -80,17 +80,6 @@ def is_confuser(name: str) -> bool:
     return "DRONE" not in name.upper()
 
 
-def drone_only(predictions: list[FramePredictions]) -> list[FramePredictions]:
-    """The drone detections (class 0) of each frame: a detector trained with confuser classes
-    (`configs/svanstrom-4class.yaml`) also reports birds, airplanes and helicopters, which are no
-    false alarms of a drone detector."""
-    kept = []
-    for p in predictions:
-        drone = p.classes == DRONE
-        kept.append(FramePredictions(p.video, p.frame, p.boxes_xyxy[drone], p.scores[drone], p.classes[drone]))
-    return kept
-
-
 def confuser_class(name: str) -> str:
     """`bird`, `airplane` or `helicopter`, from a confuser video's name (`ir/IR_BIRD_011`)."""
     return Path(name).name.split("_")[1].lower()
@@ -135,7 +124,6 @@ def score(truths: list[FrameTruth], predictions: list[FramePredictions],
           objects: dict[str, Video] | None = None) -> dict[str, object]:
     """The table's metrics of one detector's drone detections on the scored frames; `objects`
     (confuser videos by name, labelled with their own objects) locates the false alarms."""
-    predictions = drone_only(predictions)
     metrics = evaluate(truths, predictions)
     confuser = [p for p in predictions if is_confuser(p.video)]
     false_alarms = sum(int((p.scores >= FPPI_CONF).sum()) for p in confuser)
@@ -199,7 +187,10 @@ def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video],
         budget = {k: json.loads(earlier.read_text())[k] for k in BUDGET_KEYS}
     else:
         budget = training_budget(run)
-    result = evaluate_videos(detector, videos, every, EvalSettings(img_size=budget["img_size"]), progress=True)
+    # drone detections only: a detector trained with confuser classes (configs/svanstrom-4class.yaml)
+    # also reports birds, airplanes and helicopters, which are no false alarms of a drone detector
+    settings = EvalSettings(img_size=budget["img_size"], classes=(DRONE,))
+    result = evaluate_videos(detector, videos, every, settings, progress=True)
     return {**budget, **score(result.truths, result.predictions, objects)}
 
 

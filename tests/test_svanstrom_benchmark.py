@@ -1,4 +1,4 @@
-"""The Svanström benchmark's data YAMLs (configs/make_svanstrom_yaml.py) and its drone-only scoring."""
+"""The Svanström benchmark's data YAMLs (configs/make_svanstrom_yaml.py) and its false-alarm scoring."""
 
 import csv
 import importlib.util
@@ -51,24 +51,25 @@ class BirdVideo:
         return np.array([[48, 48, 62, 62]], np.float32), np.ones(1, np.int64)
 
 
-def test_drone_only_scoring_ignores_confuser_class_detections() -> None:
+def test_ablation_scoring_counts_and_locates_false_alarms_on_confuser_frames() -> None:
     ablation = load_script(ROOT / "benchmarks" / "ablation.py")
     truths = [FrameTruth("ir/IR_BIRD_011", 0, np.zeros((0, 4), np.float32), np.zeros(0, np.int64)),
               FrameTruth("ir/IR_DRONE_011", 0, np.array([[10, 10, 20, 20]], np.float32), np.zeros(1, np.int64))]
-    bird = np.array([[50, 50, 60, 60]], np.float32)
+    drone = FramePredictions("ir/IR_DRONE_011", 0, truths[1].boxes_xyxy, np.array([0.8], np.float32),
+                             np.zeros(1, np.int64))
 
-    def predictions(bird_class: int) -> list[FramePredictions]:
-        return [FramePredictions("ir/IR_BIRD_011", 0, bird, np.array([0.9], np.float32), np.array([bird_class])),
-                FramePredictions("ir/IR_DRONE_011", 0, truths[1].boxes_xyxy, np.array([0.8], np.float32),
-                                 np.zeros(1, np.int64))]
+    def on_bird(boxes: np.ndarray) -> FramePredictions:
+        return FramePredictions("ir/IR_BIRD_011", 0, boxes, np.full(len(boxes), 0.9, np.float32),
+                                np.zeros(len(boxes), np.int64))
 
     objects = {"ir/IR_BIRD_011": BirdVideo()}
-    as_bird, as_drone = (ablation.score(truths, predictions(c), objects) for c in (1, 0))
-    assert as_bird["fppi_confusers"] == 0.0 and as_drone["fppi_confusers"] == 1.0
-    assert as_bird["ap50"] == pytest.approx(1.0) and as_bird["recall"] == 1.0
-    assert as_drone["fppi_by_confuser"] == {"bird": 1.0} and as_drone["false_alarms_on_object"] == 1.0
-    assert as_bird["false_alarms_on_object"] is None  # no false alarm to locate
+    clean = ablation.score(truths, [on_bird(np.zeros((0, 4), np.float32)), drone], objects)
+    alarm = ablation.score(truths, [on_bird(np.array([[50, 50, 60, 60]], np.float32)), drone], objects)
+    assert clean["fppi_confusers"] == 0.0 and alarm["fppi_confusers"] == 1.0
+    assert clean["ap50"] == pytest.approx(1.0) and clean["recall"] == 1.0
+    assert alarm["fppi_by_confuser"] == {"bird": 1.0} and alarm["false_alarms_on_object"] == 1.0
+    assert clean["false_alarms_on_object"] is None  # no false alarm to locate
     # recall at a false-alarm budget: the drone (0.8) ranks below the false alarm (0.9), which a
     # budget of 0.1 per frame on one confuser frame does not allow
-    assert as_bird["recall_at_fppi"] == {"0.1": 1.0, "0.01": 1.0}
-    assert as_drone["recall_at_fppi"] == {"0.1": 0.0, "0.01": 0.0}
+    assert clean["recall_at_fppi"] == {"0.1": 1.0, "0.01": 1.0}
+    assert alarm["recall_at_fppi"] == {"0.1": 0.0, "0.01": 0.0}
