@@ -1,5 +1,6 @@
 """`transvisdrone data check|show|bench DATA.yaml`: validate a dataset and print its statistics,
-draw a frame's boxes (or a clip's augmented frames) to a PNG, or time the clip loader."""
+draw a frame's boxes (or a clip's augmented frames) to a PNG, or time the clip loader;
+`transvisdrone data hard-negatives PREDICTIONS.json`: list the drone-free frames a detector fired on."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import numpy as np
 from ..data.config import DataConfig, default_cache_dir
 from ..data.dataset import ClipDataset, build_dataset, build_loader
 from ..data.dataset_yaml import SPLITS, load_dataset_spec
+from ..data.hard_negatives import mine_hard_negatives, write_hard_negatives
 from ..data.inspection import (
     SIZE_BINS,
     loader_throughput,
@@ -25,6 +27,7 @@ from ..data.issues import Issues
 from ..data.sources import load_split
 from ..data.video import Video
 from ..errors import ConfigError, DataError
+from ..predictions_file import read_predictions_file
 
 _COLUMNS = (
     "videos",
@@ -76,6 +79,16 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     bench.add_argument("--batch", type=int, default=4, help="clips per batch (default 4)")
     bench.add_argument("--batches", type=int, default=25, help="batches timed after 2 warm-up batches")
     bench.add_argument("--json", action="store_true", help="print the result as JSON")
+    hard = sub.add_parser(
+        "hard-negatives", help="list the target-free frames of a predictions file that a detector fired on, "
+        "for training's data.hard_negatives"
+    )
+    hard.add_argument("predictions", help="predictions.json written by `transvisdrone val` (e.g. --split train)")
+    hard.add_argument("--conf", type=float, default=0.1, help="a frame is hard if a detection scores at least "
+                      "this (default 0.1)")
+    hard.add_argument("--radius", type=int, default=0, help="also list the frames within this many frames of "
+                      "each hard frame (default 0)")
+    hard.add_argument("--out", default="hard_negatives.csv", help="output CSV (default hard_negatives.csv)")
     for q in (check, show, bench):
         q.add_argument("--cache-dir", default=default_cache_dir(), help="decoded-frame cache folder")
         q.add_argument("--cache-max-side", type=int, help="decode frames shrunk to this longer side, as "
@@ -173,6 +186,17 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _hard_negatives(args: argparse.Namespace) -> int:
+    predictions = read_predictions_file(args.predictions)
+    rows = mine_hard_negatives(predictions, args.conf, args.radius)
+    negatives = sum(1 for t in predictions.truths if not len(t.boxes_xyxy))
+    mined = len(mine_hard_negatives(predictions, args.conf))
+    out = write_hard_negatives(args.out, rows)
+    print(f"{mined} of {negatives} target-free scored frames have a detection at confidence >= {args.conf}; "
+          f"wrote {len(rows)} frames (radius {args.radius}) to {out}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
-    actions = {"check": _check, "show": _show, "bench": _bench}
+    actions = {"check": _check, "show": _show, "bench": _bench, "hard-negatives": _hard_negatives}
     return actions[args.data_command](args)

@@ -34,6 +34,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--batch", type=int, default=8, help="frames per backbone batch (default 8)")
     p.add_argument("--device", default="cpu", help="torch device (default cpu)")
     p.add_argument("--cache-dir", default=default_cache_dir(), help="decoded-frame cache folder")
+    p.add_argument("--cache-max-side", type=int, help="decode frames shrunk to this longer side, as training's "
+                   "data.cache_max_side does (reuses its cache; scores stay in source pixels; default: full size)")
     p.add_argument("--out", type=Path, default=Path("runs/val"), help="output folder (default runs/val)")
     p.add_argument("--json-out", type=Path, help="also write metrics.json's contents to this file")
     p.add_argument("--predictions", type=Path,
@@ -120,7 +122,7 @@ def _evaluate(args: argparse.Namespace
     if args.split not in spec.splits:
         raise ConfigError(f"{args.data}: no split {args.split!r}; it has {', '.join(spec.splits) or 'none'}")
     detector = Detector.from_weights(args.weights, args.device)
-    videos = load_split(spec, args.split, args.cache_dir)
+    videos = load_split(spec, args.split, args.cache_dir, cache_max_side=args.cache_max_side)
     settings = EvalSettings(img_size=args.img, conf=args.conf, iou=args.iou, batch_size=args.batch,
                             classes=detector.cfg.class_indices(args.classes))
     result = evaluate_videos(detector, videos, args.every, settings, progress=not args.no_progress)

@@ -9,7 +9,7 @@ all share this rule, so a detector sees the same input for frame `f` whichever p
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -69,11 +69,14 @@ class FramePools:
         positive: Labelled frames with at least one box.
         negative: Labelled frames known to hold no target.
         unlabelled: Frames without annotation.
+        hard_negative: Negative frames to draw more often (a subset of `negative`; see
+            `hard_negatives.py`), empty if none.
     """
 
     positive: np.ndarray
     negative: np.ndarray
     unlabelled: np.ndarray
+    hard_negative: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
 
 
 def _rows(video_index: int, frames: np.ndarray) -> np.ndarray:
@@ -95,12 +98,19 @@ def frame_pools(videos: list[Video]) -> FramePools:
     return FramePools(**{k: np.concatenate(r) if r else np.zeros((0, 2), np.int64) for k, r in pools.items()})
 
 
+def _draw(pool: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
+    """`count` rows of `pool`, without replacement while the pool is large enough."""
+    return pool[rng.choice(len(pool), size=count, replace=count > len(pool))]
+
+
 def draw_train_frames(
-    pools: FramePools, negative_fraction: float, unlabelled_fraction: float, rng: np.random.Generator
+    pools: FramePools, negative_fraction: float, unlabelled_fraction: float, rng: np.random.Generator,
+    hard_negative_share: float = 0.0,
 ) -> np.ndarray:
     """One epoch of training frames of interest: every positive frame, plus background frames so
     that about `negative_fraction` and `unlabelled_fraction` of the epoch come from those pools
-    (drawn without replacement while a pool is large enough).
+    (drawn without replacement while a pool is large enough), `hard_negative_share` of the
+    negative ones from `pools.hard_negative` when it is not empty.
 
     Returns:
         Array[n, 2] int64 rows (video index, frame), in pool order (shuffle in the loader).
@@ -109,8 +119,11 @@ def draw_train_frames(
     parts = [pools.positive]
     for pool, share in ((pools.negative, negative_fraction), (pools.unlabelled, unlabelled_fraction)):
         count = int(round(len(pools.positive) * share / positive_share)) if len(pool) else 0
-        if count:
-            parts.append(pool[rng.choice(len(pool), size=count, replace=count > len(pool))])
+        hard = int(round(count * hard_negative_share)) if pool is pools.negative and len(pools.hard_negative) else 0
+        if hard:
+            parts.append(_draw(pools.hard_negative, hard, rng))
+        if count - hard:
+            parts.append(_draw(pool, count - hard, rng))
     return np.concatenate(parts)
 
 

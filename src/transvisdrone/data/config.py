@@ -107,6 +107,10 @@ class DataConfig:
             hold no target (negative videos, empty label entries); 0 uses none.
         unlabelled_fraction: Share of training samples whose frame of interest has no annotation
             at all (e.g. frames left out of a Dogfight file); their boxes are taken as empty.
+        hard_negatives: Optional hard-negative list (CSV of video,frame,score, written by
+            `transvisdrone data hard-negatives`): drone-free frames on which a detector raised
+            false alarms.
+        hard_negative_share: Share of the negative draws taken from `hard_negatives`' frames.
         epoch_size: Frames of interest per training epoch, drawn anew each epoch from the
             positive and background frames (without replacement); None uses them all. Keeps
             epochs short on long videos, where neighbouring frames are near duplicates.
@@ -124,6 +128,8 @@ class DataConfig:
     eval_every: int = 1
     negative_fraction: float = 0.0
     unlabelled_fraction: float = 0.0
+    hard_negatives: str | None = None
+    hard_negative_share: float = 0.5
     epoch_size: int | None = None
     cache_dir: str | None = field(default_factory=default_cache_dir)
     cache_max_side: int | None = None
@@ -149,6 +155,10 @@ class DataConfig:
             raise ConfigError(
                 f"negative_fraction and unlabelled_fraction must be >= 0 and sum to < 1, got {shares}"
             )
+        if not 0 <= self.hard_negative_share <= 1:
+            raise ConfigError(f"hard_negative_share must be in [0, 1], got {self.hard_negative_share}")
+        if self.hard_negatives is not None and not self.negative_fraction:
+            raise ConfigError("hard_negatives needs negative_fraction > 0 (hard negatives replace part of those draws)")
         if self.cache_max_side is not None and self.cache_max_side < self.img_size:
             raise ConfigError(f"cache_max_side ({self.cache_max_side}) must be at least img_size ({self.img_size})")
         if self.on_error not in ON_ERROR:

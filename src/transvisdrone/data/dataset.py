@@ -10,7 +10,7 @@ which worker loads it.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +24,7 @@ from ..ops import xyxy_to_cxcywh
 from .clips import Clip, clip_indices, draw_train_frames, eval_frames, frame_pools, read_clip
 from .config import DataConfig
 from .dataset_yaml import load_dataset_spec
+from .hard_negatives import hard_negative_rows
 from .issues import Issues
 from .letterbox import Letterbox, letterbox_params
 from .mosaic import draw_centre, mosaic_clip
@@ -120,6 +121,9 @@ class ClipDataset(Dataset):
         self.epoch = 0
         if train:
             self.pools = frame_pools(videos)
+            if cfg.hard_negatives is not None:
+                hard = hard_negative_rows(cfg.hard_negatives, videos, self.pools.negative)
+                self.pools = replace(self.pools, hard_negative=hard)
             self.set_epoch(0)
         else:
             self.items = np.array(
@@ -133,7 +137,8 @@ class ClipDataset(Dataset):
         if self.train:
             rng = np.random.default_rng([self.cfg.seed, epoch, 1 << 30])
             self.items = draw_train_frames(
-                self.pools, self.cfg.negative_fraction, self.cfg.unlabelled_fraction, rng
+                self.pools, self.cfg.negative_fraction, self.cfg.unlabelled_fraction, rng,
+                self.cfg.hard_negative_share,
             )
             if self.cfg.epoch_size is not None and len(self.items) > self.cfg.epoch_size:
                 self.items = self.items[np.sort(rng.choice(len(self.items), self.cfg.epoch_size, replace=False))]
