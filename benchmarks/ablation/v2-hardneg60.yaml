@@ -1,6 +1,6 @@
 # Experiment "v2-hardneg60": v2-continue-neg60 (the shipped stage 3) with hard-negative mining.
 # The stage-2 weights (configs/train-svanstrom-v2-stage2-t5.yaml) first score every 30th frame of
-# the train split; the drone-free frames where they fire at confidence >= 0.1, with the 10 frames
+# the train split; the drone-free frames where they fire at confidence >= 0.5, with the 10 frames
 # either side, form the hard-negative list, and half of the 60 % negative clips are drawn from it
 # (the other half from all drone-free frames, as in v2-continue-neg60). Same start, recipe and 5
 # epochs as v2-continue-neg60 and its control v2-continue-neg30 (benchmarks/RESULTS.md). Alone at
@@ -8,7 +8,7 @@
 #   OMP_NUM_THREADS=2 transvisdrone val --weights runs/v2-stage2-t5/best.safetensors \
 #       --data configs/svanstrom.yaml --split train --every 30 --conf 0.05 --cache-max-side 320 \
 #       --out runs/mine-stage2
-#   transvisdrone data hard-negatives runs/mine-stage2/predictions.json --conf 0.1 --radius 10 \
+#   transvisdrone data hard-negatives runs/mine-stage2/predictions.json --conf 0.5 --radius 10 \
 #       --out runs/mine-stage2/hard_negatives.csv
 #   OMP_NUM_THREADS=2 transvisdrone train --data configs/svanstrom.yaml \
 #       --config benchmarks/ablation/v2-hardneg60.yaml --weights runs/v2-stage2-t5/best.safetensors \
