@@ -26,3 +26,15 @@ def synth_yaml(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def cache_dir(tmp_path: Path) -> str:
     """A fresh decoded-frame cache folder."""
     return str(tmp_path / "cache")
+
+
+@pytest.fixture
+def pos_neg_yaml(synth_yaml: Path, tmp_path: Path) -> Path:
+    """Data YAML of two training videos: `pos` (synthetic, 24 boxed frames) and `neg` (its empty
+    label file marks all 24 frames drone-free)."""
+    (tmp_path / "pos.mp4").symlink_to(synth_yaml.parent / "synth_000.mp4")
+    (tmp_path / "pos.txt").symlink_to(synth_yaml.parent / "synth_000.txt")
+    (tmp_path / "neg.mp4").symlink_to(synth_yaml.parent / "synth_001.mp4")
+    (tmp_path / "neg.txt").write_text("")
+    (tmp_path / "data.yaml").write_text("format: dogfight\nroot: .\nnames: [drone]\ntrain: ['*.mp4']\n")
+    return tmp_path / "data.yaml"

@@ -105,13 +105,8 @@ def test_bad_frame_skipped_or_raised(tmp_path: Path, cache_dir: str) -> None:
     assert batch["skipped"] == 1 and batch["clips"].shape[0] == 1
 
 
-def test_negative_share_samples_negative_videos(synth_yaml: Path, tmp_path: Path, cache_dir: str) -> None:
-    (tmp_path / "pos.mp4").symlink_to(synth_yaml.parent / "synth_000.mp4")
-    (tmp_path / "pos.txt").symlink_to(synth_yaml.parent / "synth_000.txt")
-    (tmp_path / "neg.mp4").symlink_to(synth_yaml.parent / "synth_001.mp4")
-    (tmp_path / "neg.txt").write_text("")
-    (tmp_path / "data.yaml").write_text("format: dogfight\nroot: .\nnames: [drone]\ntrain: ['*.mp4']\n")
-    videos = load_split(load_dataset_spec(tmp_path / "data.yaml"), "train", cache_dir)
+def test_negative_share_samples_negative_videos(pos_neg_yaml: Path, cache_dir: str) -> None:
+    videos = load_split(load_dataset_spec(pos_neg_yaml), "train", cache_dir)
     assert (
         ClipDataset(videos, _cfg(cache_dir), train=True).items[:, 0].tolist() == [1] * 24
     )  # reference: boxed only

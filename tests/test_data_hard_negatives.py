@@ -71,17 +71,8 @@ def test_hard_share_of_the_negative_draws() -> None:
     assert (plain[plain[:, 0] == 1, 1] < 10).sum() < 10
 
 
-def _pos_neg_videos(synth_yaml: Path, tmp_path: Path, cache_dir: str) -> list:
-    (tmp_path / "pos.mp4").symlink_to(synth_yaml.parent / "synth_000.mp4")
-    (tmp_path / "pos.txt").symlink_to(synth_yaml.parent / "synth_000.txt")
-    (tmp_path / "neg.mp4").symlink_to(synth_yaml.parent / "synth_001.mp4")
-    (tmp_path / "neg.txt").write_text("")
-    (tmp_path / "data.yaml").write_text("format: dogfight\nroot: .\nnames: [drone]\ntrain: ['*.mp4']\n")
-    return load_split(load_dataset_spec(tmp_path / "data.yaml"), "train", cache_dir)
-
-
-def test_training_draws_the_listed_negatives(synth_yaml: Path, tmp_path: Path, cache_dir: str) -> None:
-    videos = _pos_neg_videos(synth_yaml, tmp_path, cache_dir)
+def test_training_draws_the_listed_negatives(pos_neg_yaml: Path, tmp_path: Path, cache_dir: str) -> None:
+    videos = load_split(load_dataset_spec(pos_neg_yaml), "train", cache_dir)
     hard = write_hard_negatives(tmp_path / "hard.csv", [HardNegative("neg", f, 0.5) for f in (3, 4)])
     cfg = DataConfig(img_size=64, num_frames=2, cache_dir=cache_dir, negative_fraction=0.5,
                      hard_negatives=str(hard), hard_negative_share=1.0)
@@ -91,8 +82,8 @@ def test_training_draws_the_listed_negatives(synth_yaml: Path, tmp_path: Path, c
     assert ds.pools.hard_negative.tolist() == [[0, 3], [0, 4]]
 
 
-def test_lists_that_do_not_fit_the_split_are_refused(synth_yaml: Path, tmp_path: Path, cache_dir: str) -> None:
-    videos = _pos_neg_videos(synth_yaml, tmp_path, cache_dir)
+def test_lists_that_do_not_fit_the_split_are_refused(pos_neg_yaml: Path, tmp_path: Path, cache_dir: str) -> None:
+    videos = load_split(load_dataset_spec(pos_neg_yaml), "train", cache_dir)
     boxed = int(ClipDataset(videos, DataConfig(img_size=64, num_frames=2, cache_dir=cache_dir), True).items[0, 1])
     for rows, message in (([HardNegative("elsewhere", 3, 0.5)], "not in the training split"),
                           ([HardNegative("pos", boxed, 0.5)], "none of its 1 frames is a known drone-free")):
