@@ -16,6 +16,7 @@ from transvisdrone.data.hard_negatives import (
     HardNegative,
     mine_hard_negatives,
     read_hard_negatives,
+    with_neighbours,
     write_hard_negatives,
 )
 from transvisdrone.data.sources import load_split
@@ -37,14 +38,14 @@ def _predictions() -> PredictionsFile:
 
 def test_mining_keeps_target_free_frames_fired_on_with_their_neighbours() -> None:
     assert mine_hard_negatives(_predictions(), conf=0.1) == [HardNegative("bird", 0, 0.5), HardNegative("bird", 4, 0.7)]
-    rows = mine_hard_negatives(_predictions(), conf=0.1, radius=2)
+    rows = with_neighbours(mine_hard_negatives(_predictions(), conf=0.1), radius=2)
     assert [r.frame for r in rows] == [0, 1, 2, 3, 4, 5, 6]  # none before frame 0
     assert {r.frame: r.score for r in rows}[2] == 0.7  # a shared neighbour keeps the higher score
     assert all(r.video == "bird" for r in rows)
 
 
 def test_list_round_trips_and_bad_rows_name_their_line(tmp_path: Path) -> None:
-    rows = mine_hard_negatives(_predictions(), conf=0.1, radius=1)
+    rows = with_neighbours(mine_hard_negatives(_predictions(), conf=0.1), radius=1)
     path = write_hard_negatives(tmp_path / "hard.csv", rows)
     assert read_hard_negatives(path) == rows
     path.write_text("video,frame,score\nbird,3,0.5\nbird,x,0.5\n")

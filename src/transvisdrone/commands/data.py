@@ -14,7 +14,7 @@ import numpy as np
 from ..data.config import DataConfig, default_cache_dir
 from ..data.dataset import ClipDataset, build_dataset, build_loader
 from ..data.dataset_yaml import SPLITS, load_dataset_spec
-from ..data.hard_negatives import mine_hard_negatives, write_hard_negatives
+from ..data.hard_negatives import mine_hard_negatives, with_neighbours, write_hard_negatives
 from ..data.inspection import (
     SIZE_BINS,
     loader_throughput,
@@ -188,11 +188,11 @@ def _bench(args: argparse.Namespace) -> int:
 
 def _hard_negatives(args: argparse.Namespace) -> int:
     predictions = read_predictions_file(args.predictions)
-    rows = mine_hard_negatives(predictions, args.conf, args.radius)
+    hard = mine_hard_negatives(predictions, args.conf)
+    rows = with_neighbours(hard, args.radius)
     negatives = sum(1 for t in predictions.truths if not len(t.boxes_xyxy))
-    mined = len(mine_hard_negatives(predictions, args.conf))
     out = write_hard_negatives(args.out, rows)
-    print(f"{mined} of {negatives} target-free scored frames have a detection at confidence >= {args.conf}; "
+    print(f"{len(hard)} of {negatives} target-free scored frames have a detection at confidence >= {args.conf}; "
           f"wrote {len(rows)} frames (radius {args.radius}) to {out}")
     return 0
 

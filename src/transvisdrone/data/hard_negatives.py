@@ -3,7 +3,7 @@ predictions file and drawn more often in training.
 
 Mining reads the `predictions.json` that `transvisdrone val --split train` writes, keeps every
 scored frame without a target whose best detection reaches a confidence, and lists it with its
-neighbours (within `radius` frames: neighbouring frames of a video are near duplicates, so they
+neighbours (`with_neighbours`, within `radius` frames: neighbouring frames of a video are near duplicates, so they
 are as hard). The list is a CSV file, one row per frame::
 
     video,frame,score
@@ -38,9 +38,18 @@ class HardNegative:
     score: float
 
 
-def mine_hard_negatives(predictions: PredictionsFile, conf: float, radius: int = 0) -> list[HardNegative]:
-    """Target-free scored frames whose best detection scores at least `conf`, with the frames within
-    `radius` of each (a neighbour listed twice keeps the higher score).
+def mine_hard_negatives(predictions: PredictionsFile, conf: float) -> list[HardNegative]:
+    """Target-free scored frames whose best detection scores at least `conf`, sorted by video and frame."""
+    rows = [
+        HardNegative(truth.video, truth.frame, float(pred.scores.max()))
+        for truth, pred in zip(predictions.truths, predictions.predictions, strict=True)
+        if not len(truth.boxes_xyxy) and len(pred.scores) and pred.scores.max() >= conf
+    ]
+    return sorted(rows, key=lambda r: (r.video, r.frame))
+
+
+def with_neighbours(rows: list[HardNegative], radius: int) -> list[HardNegative]:
+    """`rows` and the frames within `radius` of each (a frame reached twice keeps the higher score).
 
     Returns:
         Rows sorted by video and frame; frames before 0 are left out (those past a video's end are
@@ -49,13 +58,10 @@ def mine_hard_negatives(predictions: PredictionsFile, conf: float, radius: int =
     if radius < 0:
         raise ValueError(f"radius must be >= 0, got {radius}")
     best: dict[tuple[str, int], float] = {}
-    for truth, pred in zip(predictions.truths, predictions.predictions, strict=True):
-        if len(truth.boxes_xyxy) or not len(pred.scores) or pred.scores.max() < conf:
-            continue
-        score = float(pred.scores.max())
-        for frame in range(max(0, truth.frame - radius), truth.frame + radius + 1):
-            key = (truth.video, frame)
-            best[key] = max(best.get(key, 0.0), score)
+    for row in rows:
+        for frame in range(max(0, row.frame - radius), row.frame + radius + 1):
+            key = (row.video, frame)
+            best[key] = max(best.get(key, 0.0), row.score)
     return [HardNegative(video, frame, score) for (video, frame), score in sorted(best.items())]
 
 
