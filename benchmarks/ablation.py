@@ -46,7 +46,7 @@ from transvisdrone.evaluation import EvalSettings, evaluate_videos, scored_frame
 from transvisdrone.metrics import Curves, evaluate
 from transvisdrone.metrics_frames import FramePredictions, FrameTruth
 from transvisdrone.stream import StreamingDetector
-from transvisdrone.weights import trained_img_size
+from transvisdrone.weights import read_metadata, trained_img_size
 
 ROOT = Path(__file__).resolve().parents[1]
 ARMS = ("t1", "t3", "t5", "t5-inconsistent", "t5-256")
@@ -180,10 +180,15 @@ def peer_fps(weights: str, fps_frames: list[np.ndarray]) -> float:
 
 def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video], out: Path) -> dict[str, object]:
     """Score `run`; a run folder that holds only its weights (its training log gone) keeps the
-    training budget of its earlier row in `out`."""
-    detector = Detector.from_weights(run / "best.safetensors")
+    training budget of its earlier row in `out`, and an average of weights files (`transvisdrone
+    average-weights`), which has no training of its own, only its input size and clip length."""
+    weights = run / "best.safetensors"
+    detector = Detector.from_weights(weights)
     earlier = out / f"{run.name}.json"
-    if not (run / "results.csv").is_file() and earlier.is_file():
+    if "averaged_from" in read_metadata(weights):
+        budget = {**dict.fromkeys(BUDGET_KEYS), "img_size": trained_img_size(weights),
+                  "num_frames": detector.cfg.num_frames}
+    elif not (run / "results.csv").is_file() and earlier.is_file():
         budget = {k: json.loads(earlier.read_text())[k] for k in BUDGET_KEYS}
     else:
         budget = training_budget(run)
@@ -215,8 +220,8 @@ def format_table(results: dict[str, dict]) -> str:
             f"FPPI confusers @{FPPI_CONF} | " + " | ".join(f"R {b} px" for b in bins) + " | FPS |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for arm, r in results.items():
-        cells = [arm, r["num_frames"], r["img_size"], r.get("epochs", "–"), r.get("train_minutes", "–"),
-                 r.get("frames_seen", "–"), _fmt(r["ap50"]), _fmt(r["ap50_coco"]), _fmt(r["precision"]),
+        cells = [arm, r["num_frames"], r["img_size"], _fmt(r.get("epochs")), _fmt(r.get("train_minutes"), 1),
+                 _fmt(r.get("frames_seen")), _fmt(r["ap50"]), _fmt(r["ap50_coco"]), _fmt(r["precision"]),
                  _fmt(r["recall"]), _fmt(r["fppi_confusers"], 4)]
         cells += [_fmt(r["recall_by_size"][b]) for b in bins] + [_fmt(r["fps"], 1)]
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")

@@ -14,6 +14,7 @@ COMMANDS: dict[str, str] = {
     "demo": "demo",
     "info": "info",
     "convert-yolov5": "convert",
+    "average-weights": "average",
     "train": "train",
     "aot-eval": "aot_eval",
     "synth": "synth",
