@@ -137,9 +137,9 @@ def score(truths: list[FrameTruth], predictions: list[FramePredictions],
             "targets_by_size": metrics.targets_by_size}
 
 
-def stream_fps(detector: Detector, frames: list[np.ndarray], img_size: int) -> float:
+def stream_fps(detector: Detector, frames: list[np.ndarray], img_size: int, augment: bool = False) -> float:
     """Frames per second of the streaming engine on `frames` (batch 1, after 10 warm-up frames)."""
-    engine = StreamingDetector.from_model(detector.model, img_size=img_size, conf=0.25)
+    engine = StreamingDetector.from_model(detector.model, img_size=img_size, conf=0.25, augment=augment)
     for frame in frames[:10]:
         engine(frame)
     begin = time.perf_counter()
@@ -160,9 +160,9 @@ def training_budget(run: Path) -> dict[str, object]:
             "num_frames": cfg["model"]["num_frames"], "consistent": cfg["data"]["augment"]["consistent"]}
 
 
-def arm_fps(run: Path, fps_frames: list[np.ndarray]) -> float:
+def arm_fps(run: Path, fps_frames: list[np.ndarray], augment: bool = False) -> float:
     weights = run / "best.safetensors"
-    return stream_fps(Detector.from_weights(weights), fps_frames, trained_img_size(weights))
+    return stream_fps(Detector.from_weights(weights), fps_frames, trained_img_size(weights), augment)
 
 
 def peer_fps(weights: str, fps_frames: list[np.ndarray]) -> float:
@@ -178,7 +178,13 @@ def peer_fps(weights: str, fps_frames: list[np.ndarray]) -> float:
     return (len(fps_frames) - 10) / (time.perf_counter() - begin)
 
 
-def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video], out: Path) -> dict[str, object]:
+def row_name(run: Path, augment: bool) -> str:
+    """The name of a run's row: the run folder's, with `-augment` for flip test-time augmentation."""
+    return f"{run.name}-augment" if augment else run.name
+
+
+def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video], out: Path,
+                 augment: bool = False) -> dict[str, object]:
     """Score `run`; a run folder that holds only its weights (its training log gone) keeps the
     training budget of its earlier row in `out`, and an average of weights files (`transvisdrone
     average-weights`), which has no training of its own, only its input size and clip length."""
@@ -194,9 +200,9 @@ def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video],
         budget = training_budget(run)
     # drone detections only: a detector trained with confuser classes (configs/svanstrom-4class.yaml)
     # also reports birds, airplanes and helicopters, which are no false alarms of a drone detector
-    settings = EvalSettings(img_size=budget["img_size"], classes=(DRONE,))
+    settings = EvalSettings(img_size=budget["img_size"], classes=(DRONE,), augment=augment)
     result = evaluate_videos(detector, videos, every, settings, progress=True)
-    return {**budget, **score(result.truths, result.predictions, objects)}
+    return {**budget, "augment": augment, **score(result.truths, result.predictions, objects)}
 
 
 def evaluate_peer(weights: str, videos: list, every: int, objects: dict[str, Video]) -> dict[str, object]:
@@ -249,12 +255,13 @@ def validation_videos(data: str = DATA) -> list[Video]:
     return load_split(load_dataset_spec(ROOT / data), "val", default_cache_dir(), cache_max_side=CACHE_MAX_SIDE)
 
 
-def evaluate_runs(runs: list[Path], peer: str | None, every: int, out: Path) -> None:
+def evaluate_runs(runs: list[Path], peer: str | None, every: int, out: Path, augment: bool = False) -> None:
     """Score each run folder (and the peer's weights) on the validation split; one JSON per row in `out`."""
     videos = validation_videos()
     objects = {v.name: v for v in validation_videos(DATA_CONFUSER_CLASSES) if is_confuser(v.name)}
     out.mkdir(parents=True, exist_ok=True)
-    rows = [(run.name, lambda run=run: evaluate_arm(run, videos, every, objects, out)) for run in runs]
+    rows = [(row_name(run, augment), lambda run=run: evaluate_arm(run, videos, every, objects, out, augment))
+            for run in runs]
     if peer:
         rows.append((PEER, lambda: evaluate_peer(peer, videos, every, objects)))
     for name, scored in rows:
@@ -264,11 +271,11 @@ def evaluate_runs(runs: list[Path], peer: str | None, every: int, out: Path) -> 
         print(format_table({name: row}), flush=True)
 
 
-def measure_fps(runs: list[Path], peer: str | None, out: Path) -> None:
+def measure_fps(runs: list[Path], peer: str | None, out: Path, augment: bool = False) -> None:
     """Add single-stream FPS to the rows in `out`, one model after the other (run on an idle machine)."""
     video = next(v for v in validation_videos() if Path(v.name).name.upper().startswith("V_DRONE"))
     frames = [video.frame(i) for i in range(min(110, video.num_frames))]
-    measured = {run.name: lambda run=run: arm_fps(run, frames) for run in runs}
+    measured = {row_name(run, augment): lambda run=run: arm_fps(run, frames, augment) for run in runs}
     if peer:
         measured[PEER] = lambda: peer_fps(peer, frames)
     for name, fps in measured.items():
@@ -290,11 +297,13 @@ def main() -> None:
     e.add_argument("--every", type=int, default=60, help="score every k-th frame of the val split")
     e.add_argument("--peer", help="Ultralytics weights of the peer (benchmarks/peer_yolov8.py train)")
     e.add_argument("--threads", type=int, default=1)
+    e.add_argument("--augment", action="store_true", help="flip test-time augmentation (rows named RUN-augment)")
     e.add_argument("--out", default="benchmarks/ablation/results")
     f = sub.add_parser("fps", help="add single-stream FPS to the rows (one model at a time, idle machine)")
     f.add_argument("runs", nargs="*")
     f.add_argument("--peer")
     f.add_argument("--threads", type=int, default=1)
+    f.add_argument("--augment", action="store_true", help="flip test-time augmentation (rows named RUN-augment)")
     f.add_argument("--out", default="benchmarks/ablation/results")
     m = sub.add_parser("table", help="print the Markdown table of the JSON rows")
     m.add_argument("--results", default="benchmarks/ablation/results")
@@ -307,9 +316,9 @@ def main() -> None:
         torch.set_num_threads(args.threads)
         runs = [Path(r) for r in args.runs]
         if args.command == "evaluate":
-            evaluate_runs(runs, args.peer, args.every, ROOT / args.out)
+            evaluate_runs(runs, args.peer, args.every, ROOT / args.out, args.augment)
         else:
-            measure_fps(runs, args.peer, ROOT / args.out)
+            measure_fps(runs, args.peer, ROOT / args.out, args.augment)
     else:
         files = {f.stem: json.loads(f.read_text()) for f in sorted((ROOT / args.results).glob("*.json"))}
         names = [n for n in args.order if n in files] + [n for n in files if n not in args.order]

@@ -12,6 +12,7 @@ import torch
 from .config import ModelConfig
 from .data.clips import clip_indices
 from .data.letterbox import Letterbox, apply_letterbox, letterbox_params
+from .flip_augment import merge_mirrors, with_mirrors
 from .models import TransVisDrone, build_model
 from .postprocess import Detections, postprocess
 from .weights import model_from_weights, save_weights, shipped_weights
@@ -61,7 +62,7 @@ class Detector:
     @torch.inference_mode()
     def predict(self, frames: Sequence[np.ndarray] | np.ndarray, img_size: int = 640, conf: float = 0.25,
                 iou: float = 0.45, max_detections: int = 300, batch_size: int = 8,
-                classes: Sequence[int | str] | None = None) -> list[Detections]:
+                classes: Sequence[int | str] | None = None, augment: bool = False) -> list[Detections]:
         """Detect in consecutive frames of one video; frame f is scored on the causal clip ending at f.
 
         Each frame's backbone + neck features are computed once and reused by every clip it is in.
@@ -72,6 +73,7 @@ class Detector:
             conf: Score threshold; iou: NMS IoU threshold; max_detections: kept per frame.
             batch_size: Frames per backbone batch and clips per temporal batch.
             classes: Report only these classes, by name (`["drone"]`) or index (None: all).
+            augment: Horizontal-flip test-time augmentation (`flip_augment`; twice the compute).
 
         Returns:
             One `Detections` per frame, boxes in original-frame pixels.
@@ -80,27 +82,31 @@ class Detector:
             return []
         indices = self.cfg.class_indices(classes)
         box = letterbox_params(frames[0].shape[:2], img_size, max(self.cfg.strides), square=False)
-        feats = self._features(frames, box, batch_size)  # per level [N, C, H, W]
+        views = self._features(frames, box, batch_size, augment)  # per view, per level [N, C, H, W]
         results: list[Detections] = []
         t = self.cfg.num_frames
         for start in range(0, len(frames), batch_size):
             ends = range(start, min(start + batch_size, len(frames)))
             index = torch.tensor([clip_indices(f, t) for f in ends], device=self.device).flatten()  # B*T
-            mixed = self.model.mix([level[index] for level in feats])
-            last = [level.view(len(ends), t, *level.shape[1:])[:, -1] for level in mixed]  # B,C,H,W
+            mixed = self.model.mix([torch.cat([view[level][index] for view in views])
+                                    for level in range(len(views[0]))])  # per level [V*B*T, C, H, W]
+            last = [level.view(-1, t, *level.shape[1:])[:, -1] for level in mixed]  # V*B,C,H,W
             raw = self.model.head(last)
+            if augment:
+                raw = merge_mirrors(raw)
             results += postprocess(raw, self.model.head.anchors, self.cfg.strides, [box] * len(ends), conf, iou,
                                    max_detections, indices)
         return results
 
     def stream(self, source: str | int | Path | Iterable[np.ndarray], img_size: int = 640, conf: float = 0.25,
                iou: float = 0.45, max_detections: int = 300, track: bool = False,
-               cache_layers: bool = False, classes: Sequence[int | str] | None = None) -> Iterator[FrameResult]:
+               cache_layers: bool = False, classes: Sequence[int | str] | None = None,
+               augment: bool = False) -> Iterator[FrameResult]:
         """Detect frame by frame as frames arrive, each on its causal clip (`stream.StreamingDetector`).
 
         Args:
             source: Video file, frame folder or glob, camera index, stream URL, or BGR frames.
-            img_size, conf, iou, max_detections, classes: As for `predict`.
+            img_size, conf, iou, max_detections, classes, augment: As for `predict`.
             track: Link detections into tracks (`track.ByteTracker`); results then carry track ids.
             cache_layers: Causal models: cache every temporal layer (faster, not the clip model exactly).
 
@@ -114,16 +120,23 @@ class Detector:
         tracker = ByteTracker.for_threshold(conf) if track else None
         engine = StreamingDetector.from_model(self.model, cache_layers=cache_layers, img_size=img_size,
                                               conf=tracker.low if tracker else conf, iou=iou,
-                                              max_detections=max_detections, classes=self.cfg.class_indices(classes))
+                                              max_detections=max_detections, classes=self.cfg.class_indices(classes),
+                                              augment=augment)
         with open_source(source) as frames:
             yield from stream_frames(engine, frames, tracker)
 
-    def _features(self, frames: Sequence[np.ndarray], box: Letterbox, batch_size: int) -> list[torch.Tensor]:
-        levels: list[list[torch.Tensor]] = []
+    def _features(self, frames: Sequence[np.ndarray], box: Letterbox, batch_size: int,
+                  augment: bool) -> list[list[torch.Tensor]]:
+        """Backbone + neck features of every frame: per view (the frames; with `augment` also
+        their mirror images), per level Tensor[N, C, H, W]."""
+        views = 2 if augment else 1
+        parts: list[list[torch.Tensor]] = []
         for start in range(0, len(frames), batch_size):
             chunk = frames[start:start + batch_size]
             if any(f.shape[:2] != frames[0].shape[:2] for f in chunk):
                 raise ValueError("all frames of one video must have the same size")
             batch = torch.stack([frame_to_tensor(f, box) for f in chunk]).to(self.device)
-            levels.append(self.model.extract(batch))
-        return [torch.cat(parts) for parts in zip(*levels, strict=True)]
+            parts.append(self.model.extract(with_mirrors(batch) if augment else batch))
+        levels = [torch.cat([p.view(views, -1, *p.shape[1:]) for p in level], dim=1)
+                  for level in zip(*parts, strict=True)]  # per level [V, N, C, H, W]
+        return [[level[v] for level in levels] for v in range(views)]

@@ -21,6 +21,7 @@ from .data.clips import clip_indices, eval_frames
 from .data.letterbox import Letterbox, letterbox_params
 from .data.video import Video
 from .errors import DataError
+from .flip_augment import merge_mirrors, with_mirrors
 from .metrics_frames import FramePredictions, FrameTruth
 from .postprocess import Detections, postprocess
 
@@ -38,6 +39,7 @@ class EvalSettings:
         batch_size: Frames per backbone batch and clips per temporal batch.
         max_detections: Detections kept per frame.
         classes: Score only detections of these class indices (None: all).
+        augment: Horizontal-flip test-time augmentation (`flip_augment`; twice the compute).
     """
 
     img_size: int = 640
@@ -46,6 +48,7 @@ class EvalSettings:
     batch_size: int = 8
     max_detections: int = 300
     classes: tuple[int, ...] | None = None
+    augment: bool = False
 
 
 @dataclass
@@ -99,14 +102,18 @@ def _run_clips(detector: Detector, store: dict[int, list[torch.Tensor]], clips: 
                box: Letterbox, settings: EvalSettings) -> list[Detections]:
     """Temporal blocks, head and NMS for B clips whose frames' features are in `store`.
 
-    `store` maps a frame index to its per-level features Tensor[C_l, H_l, W_l].
+    `store` maps a frame index to its per-level features Tensor[V, C_l, H_l, W_l] of V views (the
+    frame; with `settings.augment` also its mirror image).
     """
     model, t = detector.model, detector.cfg.num_frames
     levels = len(next(iter(store.values())))
-    feats = [torch.stack([store[i][level] for clip in clips for i in clip]) for level in range(levels)]  # B*T
+    feats = [torch.stack([store[i][level] for clip in clips for i in clip]).transpose(0, 1).flatten(0, 1)
+             for level in range(levels)]  # per level [V*B*T, C, H, W], view-major
     mixed = model.mix(feats)
-    last = [x.view(len(clips), t, *x.shape[1:])[:, -1] for x in mixed]  # per level [B, C, H, W]
+    last = [x.view(-1, t, *x.shape[1:])[:, -1] for x in mixed]  # per level [V*B, C, H, W]
     raw = model.head(last)
+    if settings.augment:
+        raw = merge_mirrors(raw)
     return postprocess(raw, model.head.anchors, detector.cfg.strides, [box] * len(clips), settings.conf,
                        settings.iou, settings.max_detections, settings.classes)
 
@@ -136,7 +143,10 @@ def detect_video(detector: Detector, video: Video, frames: Sequence[int],
     for start in range(0, len(needed), settings.batch_size):
         chunk = needed[start:start + settings.batch_size]
         batch = torch.stack([frame_to_tensor(_read(video, i), box) for i in chunk]).to(detector.device)
-        for i, *levels in zip(chunk, *detector.model.extract(batch), strict=True):
+        if settings.augment:
+            batch = with_mirrors(batch)
+        views = [x.view(-1, len(chunk), *x.shape[1:]).transpose(0, 1) for x in detector.model.extract(batch)]
+        for i, *levels in zip(chunk, *views, strict=True):  # per level [V, C, H, W]
             store[i] = levels
         while ready < len(clips) and clips[ready][-1] <= chunk[-1]:
             ready += 1

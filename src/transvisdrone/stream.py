@@ -19,7 +19,8 @@ import torch
 
 from .api import frame_to_tensor
 from .data.letterbox import Letterbox, letterbox_params
-from .errors import DataError
+from .errors import ConfigError, DataError
+from .flip_augment import merge_mirrors, with_mirrors
 from .models import TransVisDrone
 from .postprocess import Detections, postprocess
 from .stream_cache import ExactLevelCache, LayerLevelCache
@@ -104,12 +105,17 @@ class StreamingDetector:
         square: Letterbox to img_size x img_size; default only for several streams (they are
             batched, so their inputs must agree) and for fixed-size backends.
         profile: Accumulate seconds per stage in `timings` (synchronising the device).
+        augment: Horizontal-flip test-time augmentation (`flip_augment`): the mirror images run as
+            streams of their own, at twice the compute. PyTorch backend only.
     """
 
     def __init__(self, backend: StreamBackend, num_streams: int = 1, img_size: int = 640, conf: float = 0.25,
                  iou: float = 0.45, max_detections: int = 300, square: bool | None = None,
-                 profile: bool = False, classes: Collection[int] | None = None) -> None:
+                 profile: bool = False, classes: Collection[int] | None = None, augment: bool = False) -> None:
+        if augment and not isinstance(backend, TorchStreamBackend):
+            raise ConfigError("augment (flip test-time augmentation) runs on the PyTorch backend only")
         self.backend = backend
+        self.augment = augment
         self.num_streams = num_streams
         if backend.input_size is not None:
             img_size, square = max(backend.input_size), True
@@ -170,6 +176,8 @@ class StreamingDetector:
             batch = torch.stack([frame_to_tensor(f, b) for f, b in zip(frames, boxes, strict=True)])
             batch = batch.to(self.backend.device, self.backend.dtype)
             fresh = torch.tensor(self._fresh, device=self.backend.device)
+            if self.augment:  # the mirror images as streams num_streams .. 2 * num_streams - 1
+                batch, fresh = with_mirrors(batch), torch.cat([fresh, fresh])
         self._fresh = [False] * self.num_streams
         with self._stage("backbone_neck"):
             feats = self.backend.extract(batch)
@@ -177,6 +185,8 @@ class StreamingDetector:
             feats = self.backend.mix(feats, fresh)
         with self._stage("head"):
             raw = self.backend.head(feats)
+            if self.augment:
+                raw = merge_mirrors(raw)
         with self._stage("nms"):
             return postprocess(raw, self.backend.anchors, self.backend.strides, boxes, self.conf, self.iou,
                                self.max_detections, self.classes)

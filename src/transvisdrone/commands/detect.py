@@ -36,6 +36,9 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
                    help="run the PyTorch weights or an ONNX export (default torch)")
     p.add_argument("--cache-layers", action="store_true",
                    help="causal models: cache every temporal layer (faster; not identical to the clip model)")
+    p.add_argument("--augment", action="store_true",
+                   help="horizontal-flip test-time augmentation (each frame and its mirror; twice the compute; "
+                        "--backend torch)")
     p.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -50,6 +53,8 @@ def _engine(args: argparse.Namespace, conf: float) -> tuple[StreamingDetector, l
 
         if args.weights is None:
             raise ConfigError("--backend onnxruntime needs --weights: an export's .onnx.json or its folder")
+        if args.augment:
+            raise ConfigError("--augment runs on --backend torch only")
         backend = OnnxStreamBackend(args.weights, args.device)
         cfg, img = backend.cfg, args.img or 640  # an export's fixed input size overrides it
     else:
@@ -60,7 +65,8 @@ def _engine(args: argparse.Namespace, conf: float) -> tuple[StreamingDetector, l
         detector = Detector.from_weights(weights, args.device)
         backend, cfg = TorchStreamBackend(detector.model, cache_layers=args.cache_layers), detector.cfg
         img = args.img or trained_img_size(weights)
-    engine = StreamingDetector(backend, img_size=img, conf=conf, iou=args.iou, classes=cfg.class_indices(args.classes))
+    engine = StreamingDetector(backend, img_size=img, conf=conf, iou=args.iou, classes=cfg.class_indices(args.classes),
+                               augment=args.augment)
     return engine, cfg.names
 
 

@@ -32,6 +32,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--classes", nargs="+",
                    help="score only these classes of the model, by name or index (e.g. drone)")
     p.add_argument("--batch", type=int, default=8, help="frames per backbone batch (default 8)")
+    p.add_argument("--augment", action="store_true",
+                   help="horizontal-flip test-time augmentation (each frame and its mirror; twice the compute)")
     p.add_argument("--device", default="cpu", help="torch device (default cpu)")
     p.add_argument("--cache-dir", default=default_cache_dir(), help="decoded-frame cache folder")
     p.add_argument("--cache-max-side", type=int, help="decode frames shrunk to this longer side, as training's "
@@ -124,7 +126,7 @@ def _evaluate(args: argparse.Namespace
     detector = Detector.from_weights(args.weights, args.device)
     videos = load_split(spec, args.split, args.cache_dir, cache_max_side=args.cache_max_side)
     settings = EvalSettings(img_size=args.img, conf=args.conf, iou=args.iou, batch_size=args.batch,
-                            classes=detector.cfg.class_indices(args.classes))
+                            classes=detector.cfg.class_indices(args.classes), augment=args.augment)
     result = evaluate_videos(detector, videos, args.every, settings, progress=not args.no_progress)
     write_predictions_file(args.out / "predictions.json", result.truths, result.predictions, result.fps)
     timing = {"fps": result.scored_per_second, "fps_processed": result.processed_per_second,
@@ -132,7 +134,8 @@ def _evaluate(args: argparse.Namespace
               "unlabelled_skipped": result.unlabelled_skipped, "videos": len(videos),
               "settings": {"weights": str(args.weights), "data": str(args.data), "split": args.split,
                            "every": args.every, "img": args.img, "conf": args.conf, "iou": args.iou,
-                           "num_frames": detector.cfg.num_frames, "device": str(detector.device)}}
+                           "augment": args.augment, "num_frames": detector.cfg.num_frames,
+                           "device": str(detector.device)}}
     return result.truths, result.predictions, result.fps, timing
 
 
