@@ -21,6 +21,9 @@ confidence 0.25, recall by box size, and single-stream FPS on this machine; and 
 where the false alarms fall (per confuser class, and the share on the confuser's own object, whose
 box `configs/svanstrom-4class.yaml` reads from `NAME.objects.txt`). Only drone detections (class 0)
 are scored, so a detector trained with the confusers as classes of their own is scored alike.
+`evaluate --augment` and `fps --augment` score and time with flip test-time augmentation (rows
+named `RUN-augment`); a run folder whose `best.safetensors` is an average of weights files
+(`transvisdrone average-weights`) is scored as a row with no training budget of its own.
 """
 
 from __future__ import annotations
