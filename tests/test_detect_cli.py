@@ -128,3 +128,14 @@ def test_classes_option_by_name_and_unknown_class(setup, tmp_path, capsys):
     assert all(json.loads(line)["scores"] for line in (tmp_path / "clip.jsonl").read_text().splitlines())
     assert detect(setup, tmp_path, "--classes", "bird") == 2
     assert "class 'bird' is not one of the model's classes ['drone']" in capsys.readouterr().err
+
+
+def test_augment_equals_the_python_api_and_is_refused_with_onnxruntime(setup, tmp_path, capsys):
+    assert detect(setup, tmp_path, "--augment") == 0
+    lines = [json.loads(line) for line in (tmp_path / "clip.jsonl").read_text().splitlines()]
+    expected = Detector.from_weights(setup[0]).predict(setup[2], img_size=128, conf=0.25, augment=True)
+    for entry, det in zip(lines, expected, strict=True):
+        assert len(entry["scores"]) == len(det) > 0
+        np.testing.assert_allclose(sorted(entry["scores"]), sorted(det.scores), atol=1e-4)
+    assert detect(setup, tmp_path, "--augment", "--backend", "onnxruntime") == 2
+    assert "--augment runs on --backend torch only" in capsys.readouterr().err

@@ -73,6 +73,23 @@ def test_val_writes_every_output(val_run: Path, synth_yaml: Path) -> None:
     assert report["frames"] == expected
 
 
+def test_val_augment_scores_the_augmented_detections(val_run: Path, synth_yaml: Path, weights: Path,
+                                                     tmp_path: Path) -> None:
+    argv = ["val", "--weights", str(weights), "--data", str(synth_yaml), "--split", "test", "--img", "128",
+            "--every", "4", "--out", str(tmp_path), "--no-progress", "--cache-dir", str(val_run / "cache"),
+            "--augment"]
+    assert main(argv) == 0
+    report = json.loads((tmp_path / "metrics.json").read_text())
+    assert report["settings"]["augment"] is True
+    assert json.loads((val_run / "run" / "metrics.json").read_text())["settings"]["augment"] is False
+    frames = json.loads((tmp_path / "predictions.json").read_text())["frames"]
+    video = load_split(load_dataset_spec(synth_yaml), "test", str(val_run / "cache"))[0]
+    entry = next(e for e in frames if e["video"] == video.name and e["frame"] == 8)
+    settings = EvalSettings(img_size=128, conf=0.001, iou=0.6, augment=True)
+    expected, _ = detect_video(Detector.from_weights(weights), video, [8], settings)
+    np.testing.assert_allclose(sorted(entry["scores"]), sorted(expected[0].scores), atol=1e-5)
+
+
 def test_every_scores_every_kth_frame(val_run: Path) -> None:
     frames = json.loads((val_run / "run" / "predictions.json").read_text())["frames"]
     scored = sorted(e["frame"] for e in frames)
