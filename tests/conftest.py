@@ -1,12 +1,16 @@
-"""Shared fixtures: a small synthetic Dogfight-format dataset and the location of the real data."""
+"""Shared fixtures: a small synthetic Dogfight-format dataset, the location of the real data, and a
+tiny model that detects something."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
+import torch
 
+from transvisdrone.config import ModelConfig
 from transvisdrone.data.synthetic import SynthConfig, write_synthetic
+from transvisdrone.models import build_model
 
 
 @pytest.fixture(scope="session")
@@ -38,3 +42,15 @@ def pos_neg_yaml(synth_yaml: Path, tmp_path: Path) -> Path:
     (tmp_path / "neg.txt").write_text("")
     (tmp_path / "data.yaml").write_text("format: dogfight\nroot: .\nnames: [drone]\ntrain: ['*.mp4']\n")
     return tmp_path / "data.yaml"
+
+
+@pytest.fixture
+def confident_model() -> torch.nn.Module:
+    """A tiny fresh T = 3 model with its head scaled: a few detections per frame, scores far apart (no
+    near-ties for NMS to break differently)."""
+    torch.manual_seed(0)
+    model = build_model(ModelConfig.preset("n", num_frames=3, width_multiple=0.125)).eval()
+    with torch.no_grad():
+        for conv in model.head.m:
+            conv.weight.mul_(30)
+    return model

@@ -6,26 +6,14 @@ import pytest
 import torch
 
 from transvisdrone.api import Detector
-from transvisdrone.config import ModelConfig
 from transvisdrone.data.dataset_yaml import load_dataset_spec
 from transvisdrone.data.sources import load_split
 from transvisdrone.errors import ConfigError
 from transvisdrone.evaluation import EvalSettings, detect_video
 from transvisdrone.flip_augment import merge_mirrors, mirror_raw
-from transvisdrone.models import build_model
 from transvisdrone.ops import decode_level
 from transvisdrone.stream import StreamingDetector
 from transvisdrone.weights import synthetic_demo_weights
-
-
-def confident_model(num_frames: int = 3) -> torch.nn.Module:
-    """A tiny fresh model with its head scaled: a few detections per frame, scores far apart."""
-    torch.manual_seed(0)
-    model = build_model(ModelConfig.preset("n", num_frames=num_frames, width_multiple=0.125)).eval()
-    with torch.no_grad():
-        for conv in model.head.m:
-            conv.weight.mul_(30)
-    return model
 
 
 def assert_same(got, expected, atol=1e-3):
@@ -66,8 +54,8 @@ def test_augmented_detections_are_mirror_equivariant_where_plain_ones_are_not(sy
                for a, b in zip(plain, plain_of_mirrors, strict=True))
 
 
-def test_streaming_and_cached_evaluation_equal_the_clip_model_with_augment(synth_yaml):
-    model = confident_model()
+def test_streaming_and_cached_evaluation_equal_the_clip_model_with_augment(synth_yaml, confident_model):
+    model = confident_model
     video = load_split(load_dataset_spec(synth_yaml), "val")[0]
     images = [video.frame(i) for i in range(8)]
     expected = Detector(model).predict(images, img_size=128, conf=0.25, augment=True)

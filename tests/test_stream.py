@@ -80,19 +80,8 @@ def test_streaming_equals_clip_model_with_reduced_temporal_width():
                      clip_reference(model, frames)) < 1e-4
 
 
-def confident_model(num_frames: int) -> torch.nn.Module:
-    """A tiny fresh model with its head scaled: a few detections per frame, scores far apart (no
-    near-ties for NMS to break differently)."""
-    torch.manual_seed(0)
-    model = build_model(ModelConfig.preset("n", num_frames=num_frames, width_multiple=0.125)).eval()
-    with torch.no_grad():
-        for conv in model.head.m:
-            conv.weight.mul_(30)
-    return model
-
-
-def test_streaming_detections_equal_detector_predict():
-    model = confident_model(3)
+def test_streaming_detections_equal_detector_predict(confident_model):
+    model = confident_model
     frames = random_frames(7)
     expected = Detector(model).predict(frames, img_size=128, conf=0.25)
     got = StreamingDetector.from_model(model, img_size=128, conf=0.25).predict(frames)
@@ -125,8 +114,8 @@ def test_several_streams_batched_equal_one_at_a_time():
         assert max_error([[r[stream:stream + 1] for r in step] for step in together], alone) < 1e-4
 
 
-def test_resetting_one_stream_restarts_only_that_stream():
-    model = confident_model(3)
+def test_resetting_one_stream_restarts_only_that_stream(confident_model):
+    model = confident_model
     a, b = random_frames(6, seed=3), random_frames(6, seed=4)
     engine = StreamingDetector.from_model(model, num_streams=2, img_size=128, conf=0.25)
     for fa, fb in zip(a[:3], b[:3], strict=True):
@@ -207,8 +196,8 @@ def test_ring_keeps_the_last_frames_in_order_and_fills_fresh_streams():
     assert ring.window(stride=2).squeeze(-1).tolist() == [[2.0, 4.0], [13.0, 14.0]]
 
 
-def test_detector_stream_yields_results_per_frame_with_tracks():
-    model = confident_model(3)  # a few confident detections per frame, to start tracks
+def test_detector_stream_yields_results_per_frame_with_tracks(confident_model):
+    model = confident_model  # a few confident detections per frame, to start tracks
     frames = random_frames(5)
     detector = Detector(model)
     results = list(detector.stream(frames, img_size=128, conf=0.25))
