@@ -82,14 +82,13 @@ class Detector:
             return []
         indices = self.cfg.class_indices(classes)
         box = letterbox_params(frames[0].shape[:2], img_size, max(self.cfg.strides), square=False)
-        views = self._features(frames, box, batch_size, augment)  # per view, per level [N, C, H, W]
+        feats = self._features(frames, box, batch_size, augment)  # per level [V, N, C, H, W]
         results: list[Detections] = []
         t = self.cfg.num_frames
         for start in range(0, len(frames), batch_size):
             ends = range(start, min(start + batch_size, len(frames)))
             index = torch.tensor([clip_indices(f, t) for f in ends], device=self.device).flatten()  # B*T
-            mixed = self.model.mix([torch.cat([view[level][index] for view in views])
-                                    for level in range(len(views[0]))])  # per level [V*B*T, C, H, W]
+            mixed = self.model.mix([level[:, index].flatten(0, 1) for level in feats])  # per level [V*B*T, C, H, W]
             last = [level.view(-1, t, *level.shape[1:])[:, -1] for level in mixed]  # V*B,C,H,W
             raw = self.model.head(last)
             if augment:
@@ -126,9 +125,9 @@ class Detector:
             yield from stream_frames(engine, frames, tracker)
 
     def _features(self, frames: Sequence[np.ndarray], box: Letterbox, batch_size: int,
-                  augment: bool) -> list[list[torch.Tensor]]:
-        """Backbone + neck features of every frame: per view (the frames; with `augment` also
-        their mirror images), per level Tensor[N, C, H, W]."""
+                  augment: bool) -> list[torch.Tensor]:
+        """Backbone + neck features of every frame, per level Tensor[V, N, C, H, W] of V views (the
+        frames; with `augment` also their mirror images)."""
         views = 2 if augment else 1
         parts: list[list[torch.Tensor]] = []
         for start in range(0, len(frames), batch_size):
@@ -137,6 +136,5 @@ class Detector:
                 raise ValueError("all frames of one video must have the same size")
             batch = torch.stack([frame_to_tensor(f, box) for f in chunk]).to(self.device)
             parts.append(self.model.extract(with_mirrors(batch) if augment else batch))
-        levels = [torch.cat([p.view(views, -1, *p.shape[1:]) for p in level], dim=1)
-                  for level in zip(*parts, strict=True)]  # per level [V, N, C, H, W]
-        return [[level[v] for level in levels] for v in range(views)]
+        return [torch.cat([p.view(views, -1, *p.shape[1:]) for p in level], dim=1)
+                for level in zip(*parts, strict=True)]
