@@ -61,6 +61,7 @@ DRONE = 0  # class index of the drone in every data YAML of these benchmarks
 DATA_CONFUSER_CLASSES = "configs/svanstrom-4class.yaml"  # the same videos, confuser objects labelled
 OBJECT_MARGIN = 10.0  # px: a false alarm whose centre is this close to the confuser's box is on it
 RECALL_AT_FPPI = (0.1, 0.01)  # false alarms per confuser frame at which recall is also reported
+CAMERAS = ("ir", "visible")  # the data's two video folders, scored apart as well
 BUDGET_KEYS = ("epochs", "train_minutes", "clips", "frames_seen", "img_size", "num_frames", "consistent")
 
 
@@ -113,6 +114,18 @@ def false_alarm_breakdown(confuser: list[FramePredictions], objects: dict[str, V
             "false_alarms_on_object": on / total if total else None}
 
 
+def camera(name: str) -> str:
+    """`ir` or `visible`: the folder of a Svanström video (`ir/IR_DRONE_011`)."""
+    return Path(name).parts[0]
+
+
+def ap50_by_camera(truths: list[FrameTruth], predictions: list[FramePredictions]) -> dict[str, float]:
+    """AP50 (11-point) of the thermal and of the visible videos apart, confuser videos included."""
+    cameras = sorted({camera(t.video) for t in truths})
+    return {c: evaluate([t for t in truths if camera(t.video) == c],
+                        [p for p in predictions if camera(p.video) == c]).ap50 for c in cameras}
+
+
 def recall_at_fppi(curves: Curves, confuser_scores: np.ndarray, confuser_frames: int, fppi: float) -> float:
     """Recall at the lowest confidence that keeps false alarms on the confuser frames to `fppi` per
     frame: an operating point that does not depend on how a detector's scores are scaled."""
@@ -136,7 +149,8 @@ def score(truths: list[FrameTruth], predictions: list[FramePredictions],
             "recall": metrics.recall, "conf_best_f1": metrics.conf_best_f1,
             "fppi_confusers": false_alarms / max(len(confuser), 1), "confuser_frames": len(confuser),
             **false_alarm_breakdown(confuser, objects or {}), "recall_at_fppi": at_fppi,
-            "scored_frames": metrics.frames, "targets": metrics.targets, "recall_by_size": metrics.recall_by_size,
+            "ap50_by_camera": ap50_by_camera(truths, predictions), "scored_frames": metrics.frames,
+            "targets": metrics.targets, "recall_by_size": metrics.recall_by_size,
             "targets_by_size": metrics.targets_by_size}
 
 
@@ -244,12 +258,14 @@ def format_false_alarms(results: dict[str, dict]) -> str:
         return ""
     kinds = sorted({k for r in rows.values() for k in r["fppi_by_confuser"]})
     head = ("| arm | " + " | ".join(f"FPPI {k} @{FPPI_CONF}" for k in kinds) + " | FPPI all | "
-            "share on the confuser's own object | " + " | ".join(f"R @ FPPI {f}" for f in RECALL_AT_FPPI) + " |")
+            "share on the confuser's own object | " + " | ".join(f"R @ FPPI {f}" for f in RECALL_AT_FPPI) + " | "
+            + " | ".join(f"AP50 {c}" for c in CAMERAS) + " |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for arm, r in rows.items():
         cells = [arm] + [_fmt(r["fppi_by_confuser"].get(k), 3) for k in kinds]
         cells += [_fmt(r["fppi_confusers"], 3), _fmt(r["false_alarms_on_object"], 2)]
         cells += [_fmt(r.get("recall_at_fppi", {}).get(str(f))) for f in RECALL_AT_FPPI]
+        cells += [_fmt(r.get("ap50_by_camera", {}).get(c)) for c in CAMERAS]
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     return "\n".join(lines)
 

@@ -73,3 +73,16 @@ def test_ablation_scoring_counts_and_locates_false_alarms_on_confuser_frames() -
     # budget of 0.1 per frame on one confuser frame does not allow
     assert clean["recall_at_fppi"] == {"0.1": 1.0, "0.01": 1.0}
     assert alarm["recall_at_fppi"] == {"0.1": 0.0, "0.01": 0.0}
+
+
+def test_ablation_scores_the_thermal_and_the_visible_videos_apart() -> None:
+    ablation = load_script(ROOT / "benchmarks" / "ablation.py")
+    box = np.array([[10, 10, 20, 20]], np.float32)
+    truths = [FrameTruth("ir/IR_DRONE_011", 0, box, np.zeros(1, np.int64)),
+              FrameTruth("visible/V_DRONE_011", 0, box, np.zeros(1, np.int64))]
+    found = FramePredictions("ir/IR_DRONE_011", 0, box, np.array([0.8], np.float32), np.zeros(1, np.int64))
+    missed = FramePredictions("visible/V_DRONE_011", 0, box + 30, np.array([0.9], np.float32), np.zeros(1, np.int64))
+    row = ablation.score(truths, [found, missed])
+    assert row["ap50_by_camera"] == {"ir": pytest.approx(1.0), "visible": 0.0}
+    assert 0.0 < row["ap50"] < 1.0
+    assert "AP50 visible" in ablation.format_false_alarms({"arm": row})

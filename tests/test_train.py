@@ -1,6 +1,7 @@
 """End-to-end training: outputs of a run, resume equals an uninterrupted run, clear stops."""
 
 import csv
+import math
 
 import pytest
 import torch
@@ -8,8 +9,10 @@ import torch
 from transvisdrone.cli import main
 from transvisdrone.engine.checkpoint import load_checkpoint
 from transvisdrone.engine.distributed import DistInfo
+from transvisdrone.engine.optim import ModelEMA
 from transvisdrone.engine.train_config import load_train_config
 from transvisdrone.engine.trainer import Trainer, TrainingError
+from transvisdrone.errors import ConfigError
 from transvisdrone.weights import model_from_weights
 
 TINY = {"model": {"scale": "n", "num_frames": 2, "width_multiple": 0.125}, "workers": 0, "batch": 4,
@@ -111,3 +114,21 @@ def test_time_limit_replans_the_epochs_to_the_budget(synth_yaml, tmp_path, capsy
     trainer = Trainer(roomy, synth_yaml, tmp_path / "roomy", CPU)
     trainer._fit_time_limit(0, 60.0)  # one epoch a minute: 600 fit in ten hours
     assert trainer.cfg.epochs == 600
+
+
+def test_ema_tau_sets_how_fast_the_weight_average_ramps_up(synth_yaml, tmp_path):
+    model = torch.nn.Linear(1, 1, bias=False)
+    torch.nn.init.zeros_(model.weight)
+    ema = ModelEMA(model, decay=0.9999, tau=100.0)
+    with torch.no_grad():
+        model.weight.fill_(1.0)
+    for _ in range(375):
+        ema.update(model)
+    kept = torch.tensor([0.9999 * (1 - math.exp(-n / 100.0)) for n in range(1, 376)]).prod()
+    torch.testing.assert_close(ema.module.weight[0, 0], 1 - kept)  # the start's weight decayed away
+    last_decay = 0.9999 * (1 - math.exp(-375 / 100.0))
+    assert last_decay > 0.97 > 0.9999 * (1 - math.exp(-375 / 2000.0))  # YOLOv5's tau barely averages
+    cfg = load_train_config(None, {**TINY, "ema_tau": 100.0})
+    assert Trainer(cfg, synth_yaml, tmp_path / "run", CPU).ema.tau == 100.0
+    with pytest.raises(ConfigError, match="ema_tau"):
+        load_train_config(None, {**TINY, "ema_tau": 0})

@@ -29,7 +29,10 @@ class TrainConfig:
         lr0, lrf: Initial learning rate and final factor of the cosine schedule.
         betas: Adam betas. weight_decay: On conv/linear weights only.
         warmup_epochs, warmup_min_iters: Linear warm-up over max(epochs x batches, min iters) batches.
-        ema_decay: Weight EMA decay (0 disables). grad_clip: Max gradient norm (0 disables).
+        ema_decay: Weight EMA decay (0 disables). ema_tau: Optimizer steps over which the decay
+            ramps up, d = ema_decay (1 - exp(-steps / ema_tau)); YOLOv5's 2000 leaves a run of a few
+            hundred steps with d < 0.2, an EMA in name only, so short fine-tuning runs want ~100.
+        grad_clip: Max gradient norm (0 disables).
         amp: Mixed precision on CUDA. seed: Seed of the model init and the data draws.
         workers: DataLoader workers per process. val_every: Validate every k epochs.
         autoanchor: Refit anchors by k-means when best possible recall < 0.98.
@@ -51,6 +54,7 @@ class TrainConfig:
     warmup_epochs: float = 2.0
     warmup_min_iters: int = 1000
     ema_decay: float = 0.9999
+    ema_tau: float = 2000.0
     grad_clip: float = 10.0
     amp: bool = True
     seed: int = 0
@@ -73,6 +77,8 @@ class TrainConfig:
         self.betas = tuple(self.betas)
         if self.epochs < 1 or self.batch < 1:
             raise ConfigError(f"epochs and batch must be >= 1, got {self.epochs}, {self.batch}")
+        if self.ema_tau <= 0:
+            raise ConfigError(f"ema_tau must be > 0 optimizer steps, got {self.ema_tau}")
         if self.time_limit_h is not None and self.time_limit_h <= 0:
             raise ConfigError(f"time_limit_h must be > 0 hours or null, got {self.time_limit_h}")
         if self.data.num_frames != self.model.num_frames:

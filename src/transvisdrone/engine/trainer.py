@@ -63,7 +63,7 @@ class Trainer:
         self.optimizer = torch.optim.Adam(parameter_groups(self.model, decay), lr=cfg.lr0, betas=cfg.betas)
         self.amp = cfg.amp and self.device.type == "cuda"
         self.scaler = torch.amp.GradScaler("cuda", enabled=self.amp)
-        self.ema = ModelEMA(self.model, cfg.ema_decay) if cfg.ema_decay > 0 else None
+        self.ema = ModelEMA(self.model, cfg.ema_decay, cfg.ema_tau) if cfg.ema_decay > 0 else None
         mcfg = self.model.cfg
         self.loss = YoloLoss(self.model.head.anchors, mcfg.strides, mcfg.num_classes, mcfg.num_frames,
                              cfg.data.img_size, cfg.loss, mean_over_processes if self.world > 1 else None)
