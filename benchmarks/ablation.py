@@ -61,7 +61,6 @@ DRONE = 0  # class index of the drone in every data YAML of these benchmarks
 DATA_CONFUSER_CLASSES = "configs/svanstrom-4class.yaml"  # the same videos, confuser objects labelled
 OBJECT_MARGIN = 10.0  # px: a false alarm whose centre is this close to the confuser's box is on it
 RECALL_AT_FPPI = (0.1, 0.01)  # false alarms per confuser frame at which recall is also reported
-CAMERAS = ("ir", "visible")  # the data's two video folders, scored apart as well
 BUDGET_KEYS = ("epochs", "train_minutes", "clips", "frames_seen", "img_size", "num_frames", "consistent")
 
 
@@ -257,15 +256,16 @@ def format_false_alarms(results: dict[str, dict]) -> str:
     if not rows:
         return ""
     kinds = sorted({k for r in rows.values() for k in r["fppi_by_confuser"]})
+    cameras = sorted({c for r in rows.values() for c in r.get("ap50_by_camera", {})})
     head = ("| arm | " + " | ".join(f"FPPI {k} @{FPPI_CONF}" for k in kinds) + " | FPPI all | "
             "share on the confuser's own object | " + " | ".join(f"R @ FPPI {f}" for f in RECALL_AT_FPPI) + " | "
-            + " | ".join(f"AP50 {c}" for c in CAMERAS) + " |")
+            + " | ".join(f"AP50 {c}" for c in cameras) + " |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for arm, r in rows.items():
         cells = [arm] + [_fmt(r["fppi_by_confuser"].get(k), 3) for k in kinds]
         cells += [_fmt(r["fppi_confusers"], 3), _fmt(r["false_alarms_on_object"], 2)]
         cells += [_fmt(r.get("recall_at_fppi", {}).get(str(f))) for f in RECALL_AT_FPPI]
-        cells += [_fmt(r.get("ap50_by_camera", {}).get(c)) for c in CAMERAS]
+        cells += [_fmt(r.get("ap50_by_camera", {}).get(c)) for c in cameras]
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     return "\n".join(lines)
 
