@@ -22,8 +22,10 @@ where the false alarms fall (per confuser class, and the share on the confuser's
 box `configs/svanstrom-4class.yaml` reads from `NAME.objects.txt`). Only drone detections (class 0)
 are scored, so a detector trained with the confusers as classes of their own is scored alike.
 `evaluate --augment` and `fps --augment` score and time with flip test-time augmentation (rows
-named `RUN-augment`); a run folder whose `best.safetensors` is an average of weights files
-(`transvisdrone average-weights`) is scored as a row with no training budget of its own.
+named `RUN-augment`); `evaluate --img N` scores at another input size than the trained one (rows
+named `RUN-imgN`), how far a detector holds when its drones appear larger or smaller; a run
+folder whose `best.safetensors` is an average of weights files (`transvisdrone average-weights`) is
+scored as a row with no training budget of its own.
 """
 
 from __future__ import annotations
@@ -194,16 +196,19 @@ def peer_fps(weights: str, fps_frames: list[np.ndarray]) -> float:
     return (len(fps_frames) - 10) / (time.perf_counter() - begin)
 
 
-def row_name(run: Path, augment: bool) -> str:
-    """The name of a run's row: the run folder's, with `-augment` for flip test-time augmentation."""
-    return f"{run.name}-augment" if augment else run.name
+def row_name(run: Path, augment: bool, img_size: int | None = None) -> str:
+    """The name of a run's row: the run folder's, with `-img{N}` when scored at an input size other
+    than its own and `-augment` for flip test-time augmentation."""
+    return run.name + (f"-img{img_size}" if img_size else "") + ("-augment" if augment else "")
 
 
 def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video], out: Path,
-                 augment: bool = False) -> dict[str, object]:
-    """Score `run`; a run folder that holds only its weights (its training log gone) keeps the
-    training budget of its earlier row in `out`, and an average of weights files (`transvisdrone
-    average-weights`), which has no training of its own, only its input size and clip length."""
+                 augment: bool = False, img_size: int | None = None) -> dict[str, object]:
+    """Score `run` at its trained input size, or at `img_size` (the row's `img_size` then, its
+    `trained_img_size` the weights'); a run folder that holds only its weights (its training log
+    gone) keeps the training budget of its earlier row in `out`, and an average of weights files
+    (`transvisdrone average-weights`), which has no training of its own, only its input size and
+    clip length."""
     weights = run / "best.safetensors"
     detector = Detector.from_weights(weights)
     earlier = out / f"{run.name}.json"
@@ -216,6 +221,8 @@ def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video],
         budget = training_budget(run)
     # drone detections only: a detector trained with confuser classes (configs/svanstrom-4class.yaml)
     # also reports birds, airplanes and helicopters, which are no false alarms of a drone detector
+    if img_size:
+        budget = {**budget, "trained_img_size": budget["img_size"], "img_size": img_size}
     settings = EvalSettings(img_size=budget["img_size"], classes=(DRONE,), augment=augment)
     result = evaluate_videos(detector, videos, every, settings, progress=True)
     return {**budget, "augment": augment, **score(result.truths, result.predictions, objects)}
@@ -274,13 +281,15 @@ def validation_videos(data: str = DATA) -> list[Video]:
     return load_split(load_dataset_spec(ROOT / data), "val", default_cache_dir(), cache_max_side=CACHE_MAX_SIDE)
 
 
-def evaluate_runs(runs: list[Path], peer: str | None, every: int, out: Path, augment: bool = False) -> None:
-    """Score each run folder (and the peer's weights) on the validation split; one JSON per row in `out`."""
+def evaluate_runs(runs: list[Path], peer: str | None, every: int, out: Path, augment: bool = False,
+                  img_size: int | None = None) -> None:
+    """Score each run folder (and the peer's weights) on the validation split, the runs at their
+    trained input size or at `img_size`; one JSON per row in `out`."""
     videos = validation_videos()
     objects = {v.name: v for v in validation_videos(DATA_CONFUSER_CLASSES) if is_confuser(v.name)}
     out.mkdir(parents=True, exist_ok=True)
-    rows = [(row_name(run, augment), lambda run=run: evaluate_arm(run, videos, every, objects, out, augment))
-            for run in runs]
+    rows = [(row_name(run, augment, img_size),
+             lambda run=run: evaluate_arm(run, videos, every, objects, out, augment, img_size)) for run in runs]
     if peer:
         rows.append((PEER, lambda: evaluate_peer(peer, videos, every, objects)))
     for name, scored in rows:
@@ -317,6 +326,8 @@ def main() -> None:
     e.add_argument("--peer", help="Ultralytics weights of the peer (benchmarks/peer_yolov8.py train)")
     e.add_argument("--threads", type=int, default=1)
     e.add_argument("--augment", action="store_true", help="flip test-time augmentation (rows named RUN-augment)")
+    e.add_argument("--img", type=int, help="score the runs at this input size instead of their own "
+                   "(rows named RUN-imgN; frames from the 320 px cache, so larger inputs are upscaled)")
     e.add_argument("--out", default="benchmarks/ablation/results")
     f = sub.add_parser("fps", help="add single-stream FPS to the rows (one model at a time, idle machine)")
     f.add_argument("runs", nargs="*")
@@ -335,7 +346,7 @@ def main() -> None:
         torch.set_num_threads(args.threads)
         runs = [Path(r) for r in args.runs]
         if args.command == "evaluate":
-            evaluate_runs(runs, args.peer, args.every, ROOT / args.out, args.augment)
+            evaluate_runs(runs, args.peer, args.every, ROOT / args.out, args.augment, args.img)
         else:
             measure_fps(runs, args.peer, ROOT / args.out, args.augment)
     else:

@@ -2,9 +2,12 @@
 
 import csv
 import importlib.util
+import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -86,3 +89,30 @@ def test_ablation_scores_the_thermal_and_the_visible_videos_apart() -> None:
     assert row["ap50_by_camera"] == {"ir": pytest.approx(1.0), "visible": 0.0}
     assert 0.0 < row["ap50"] < 1.0
     assert "AP50 visible" in ablation.format_false_alarms({"arm": row})
+
+
+def test_ablation_scores_a_run_at_another_input_size_than_its_own(tmp_path: Path, monkeypatch) -> None:
+    ablation = load_script(ROOT / "benchmarks" / "ablation.py")
+    run, out = tmp_path / "arm", tmp_path / "results"
+    run.mkdir()
+    out.mkdir()
+    shutil.copy(ROOT / "src" / "transvisdrone" / "assets" / "transvisdrone-n-t3-synthetic.safetensors",
+                run / "best.safetensors")
+    # the run's training log is gone: its budget comes from its earlier row
+    (out / "arm.json").write_text(json.dumps({**dict.fromkeys(ablation.BUDGET_KEYS), "img_size": 320}))
+    box = np.array([[10, 10, 20, 20]], np.float32)
+    scored = SimpleNamespace(truths=[FrameTruth("ir/IR_DRONE_011", 0, box, np.zeros(1, np.int64))],
+                             predictions=[FramePredictions("ir/IR_DRONE_011", 0, box, np.array([0.8], np.float32),
+                                                           np.zeros(1, np.int64))])
+    sizes = []
+    monkeypatch.setattr(ablation, "evaluate_videos",
+                        lambda detector, videos, every, settings, progress: sizes.append(settings.img_size) or scored)
+
+    larger = ablation.evaluate_arm(run, [], 60, {}, out, img_size=480)
+    own = ablation.evaluate_arm(run, [], 60, {}, out)
+
+    assert sizes == [480, 320]
+    assert (larger["img_size"], larger["trained_img_size"]) == (480, 320)
+    assert own["img_size"] == 320 and "trained_img_size" not in own
+    assert [ablation.row_name(run, False, 480), ablation.row_name(run, True, 480), ablation.row_name(run, False)] == [
+        "arm-img480", "arm-img480-augment", "arm"]
