@@ -219,10 +219,10 @@ def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video],
         budget = {k: json.loads(earlier.read_text())[k] for k in BUDGET_KEYS}
     else:
         budget = training_budget(run)
-    # drone detections only: a detector trained with confuser classes (configs/svanstrom-4class.yaml)
-    # also reports birds, airplanes and helicopters, which are no false alarms of a drone detector
     if img_size:
         budget = {**budget, "trained_img_size": budget["img_size"], "img_size": img_size}
+    # drone detections only: a detector trained with confuser classes (configs/svanstrom-4class.yaml)
+    # also reports birds, airplanes and helicopters, which are no false alarms of a drone detector
     settings = EvalSettings(img_size=budget["img_size"], classes=(DRONE,), augment=augment)
     result = evaluate_videos(detector, videos, every, settings, progress=True)
     return {**budget, "augment": augment, **score(result.truths, result.predictions, objects)}
@@ -343,6 +343,8 @@ def main() -> None:
         (ROOT / args.runs).mkdir(parents=True, exist_ok=True)
         train_arms(args.arms, args.hours, ROOT / args.runs)
     elif args.command in ("evaluate", "fps"):
+        if getattr(args, "img", None) and args.peer:
+            parser.error("--img scores run folders only; score the peer (always at 320 px) in a call without it")
         torch.set_num_threads(args.threads)
         runs = [Path(r) for r in args.runs]
         if args.command == "evaluate":
