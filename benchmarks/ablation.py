@@ -343,11 +343,11 @@ def main() -> None:
         (ROOT / args.runs).mkdir(parents=True, exist_ok=True)
         train_arms(args.arms, args.hours, ROOT / args.runs)
     elif args.command in ("evaluate", "fps"):
-        if getattr(args, "img", None) and args.peer:
-            parser.error("--img scores run folders only; score the peer (always at 320 px) in a call without it")
         torch.set_num_threads(args.threads)
         runs = [Path(r) for r in args.runs]
         if args.command == "evaluate":
+            if args.img and args.peer:
+                parser.error("--img scores run folders only; score the peer (always at 320 px) in a call without it")
             evaluate_runs(runs, args.peer, args.every, ROOT / args.out, args.augment, args.img)
         else:
             measure_fps(runs, args.peer, ROOT / args.out, args.augment)
