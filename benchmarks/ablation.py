@@ -178,6 +178,15 @@ def training_budget(run: Path) -> dict[str, object]:
             "num_frames": cfg["model"]["num_frames"], "consistent": cfg["data"]["augment"]["consistent"]}
 
 
+def trained_native(run: Path) -> bool:
+    """Whether `run` trained on native-scale windows (`data.native_windows` in its `config.yaml`), so
+    that it is scored at each video's own resolution."""
+    import yaml
+
+    config = run / "config.yaml"
+    return config.is_file() and bool(yaml.safe_load(config.read_text())["data"].get("native_windows"))
+
+
 def arm_fps(run: Path, fps_frames: list[np.ndarray], augment: bool = False) -> float:
     weights = run / "best.safetensors"
     return stream_fps(Detector.from_weights(weights), fps_frames, trained_img_size(weights), augment)
@@ -203,9 +212,10 @@ def row_name(run: Path, augment: bool, img_size: int | None = None) -> str:
 
 
 def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video], out: Path,
-                 augment: bool = False, img_size: int | None = None) -> dict[str, object]:
+                 augment: bool = False, img_size: int | None = None, native: bool = False) -> dict[str, object]:
     """Score `run` at its trained input size, or at `img_size` (the row's `img_size` then, its
-    `trained_img_size` the weights'); a run folder that holds only its weights (its training log
+    `trained_img_size` the weights'), or with `native` at each video's own resolution (`videos` then
+    read from the source files); a run folder that holds only its weights (its training log
     gone) keeps the training budget of its earlier row in `out`, and an average of weights files
     (`transvisdrone average-weights`), which has no training of its own, only its input size and
     clip length."""
@@ -223,9 +233,9 @@ def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video],
         budget = {**budget, "trained_img_size": budget["img_size"], "img_size": img_size}
     # drone detections only: a detector trained with confuser classes (configs/svanstrom-4class.yaml)
     # also reports birds, airplanes and helicopters, which are no false alarms of a drone detector
-    settings = EvalSettings(img_size=budget["img_size"], classes=(DRONE,), augment=augment)
+    settings = EvalSettings(img_size=budget["img_size"], classes=(DRONE,), augment=augment, native=native)
     result = evaluate_videos(detector, videos, every, settings, progress=True)
-    return {**budget, "augment": augment, **score(result.truths, result.predictions, objects)}
+    return {**budget, "augment": augment, "native": native, **score(result.truths, result.predictions, objects)}
 
 
 def evaluate_peer(weights: str, videos: list, every: int, objects: dict[str, Video]) -> dict[str, object]:
@@ -249,7 +259,8 @@ def format_table(results: dict[str, dict]) -> str:
             f"FPPI confusers @{FPPI_CONF} | " + " | ".join(f"R {b} px" for b in bins) + " | FPS |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for arm, r in results.items():
-        cells = [arm, r["num_frames"], r["img_size"], _fmt(r.get("epochs")), _fmt(r.get("train_minutes"), 1),
+        img = f"{r['img_size']} native" if r.get("native") else r["img_size"]
+        cells = [arm, r["num_frames"], img, _fmt(r.get("epochs")), _fmt(r.get("train_minutes"), 1),
                  _fmt(r.get("frames_seen")), _fmt(r["ap50"]), _fmt(r["ap50_coco"]), _fmt(r["precision"]),
                  _fmt(r["recall"]), _fmt(r["fppi_confusers"], 4)]
         cells += [_fmt(r["recall_by_size"][b]) for b in bins] + [_fmt(r["fps"], 1)]
@@ -277,7 +288,11 @@ def format_false_alarms(results: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
-def validation_videos(data: str = DATA) -> list[Video]:
+def validation_videos(data: str = DATA, native: bool = False) -> list[Video]:
+    """The val split from the 320 px frame cache, or with `native` decoded from the source files at
+    full resolution (a full-size cache of it would take tens of GB)."""
+    if native:
+        return load_split(load_dataset_spec(ROOT / data), "val", None)
     return load_split(load_dataset_spec(ROOT / data), "val", default_cache_dir(), cache_max_side=CACHE_MAX_SIDE)
 
 
@@ -288,8 +303,13 @@ def evaluate_runs(runs: list[Path], peer: str | None, every: int, out: Path, aug
     videos = validation_videos()
     objects = {v.name: v for v in validation_videos(DATA_CONFUSER_CLASSES) if is_confuser(v.name)}
     out.mkdir(parents=True, exist_ok=True)
-    rows = [(row_name(run, augment, img_size),
-             lambda run=run: evaluate_arm(run, videos, every, objects, out, augment, img_size)) for run in runs]
+
+    def score_run(run: Path) -> dict[str, object]:
+        native = trained_native(run) and not img_size
+        return evaluate_arm(run, validation_videos(native=True) if native else videos, every, objects, out,
+                            augment, img_size, native)
+
+    rows = [(row_name(run, augment, img_size), lambda run=run: score_run(run)) for run in runs]
     if peer:
         rows.append((PEER, lambda: evaluate_peer(peer, videos, every, objects)))
     for name, scored in rows:

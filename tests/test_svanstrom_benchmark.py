@@ -116,3 +116,27 @@ def test_ablation_scores_a_run_at_another_input_size_than_its_own(tmp_path: Path
     assert own["img_size"] == 320 and "trained_img_size" not in own
     assert [ablation.row_name(run, False, 480), ablation.row_name(run, True, 480), ablation.row_name(run, False)] == [
         "arm-img480", "arm-img480-augment", "arm"]
+
+
+def test_ablation_scores_a_native_window_run_at_each_videos_own_resolution(tmp_path: Path, monkeypatch) -> None:
+    ablation = load_script(ROOT / "benchmarks" / "ablation.py")
+    native, letterboxed = tmp_path / "native", tmp_path / "letterboxed"
+    for run, flag in ((native, True), (letterboxed, False)):
+        run.mkdir()
+        (run / "config.yaml").write_text(f"data: {{img_size: 320, native_windows: {str(flag).lower()}}}\n")
+    assert ablation.trained_native(native) and not ablation.trained_native(letterboxed)
+    assert not ablation.trained_native(tmp_path / "weights-only")  # no config.yaml: an average of weights
+    calls, format_table = [], ablation.format_table
+    monkeypatch.setattr(ablation, "validation_videos",
+                        lambda data=ablation.DATA, native=False: [SimpleNamespace(name=f"source {native}")])
+    monkeypatch.setattr(ablation, "evaluate_arm", lambda run, videos, every, objects, out, augment, img_size,
+                        native: calls.append((run.name, videos[0].name, img_size, native)) or {"native": native})
+    monkeypatch.setattr(ablation, "format_table", lambda rows: "")
+    ablation.evaluate_runs([native, letterboxed], None, 60, tmp_path / "out")
+    ablation.evaluate_runs([native], None, 60, tmp_path / "out", img_size=384)
+    assert calls == [("native", "source True", None, True), ("letterboxed", "source False", None, False),
+                     ("native", "source False", 384, False)]
+    assert json.loads((tmp_path / "out" / "native.json").read_text())["native"] is True
+    row = {"num_frames": 5, "img_size": 320, "native": True, "ap50": 0.5, "ap50_coco": 0.5, "precision": 0.5,
+           "recall": 0.5, "fppi_confusers": 0.1, "recall_by_size": {"<16": 0.5}, "fps": None}
+    assert "| arm | 5 | 320 native |" in format_table({"arm": row})

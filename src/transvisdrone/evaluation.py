@@ -40,6 +40,8 @@ class EvalSettings:
         max_detections: Detections kept per frame.
         classes: Score only detections of these class indices (None: all).
         augment: Horizontal-flip test-time augmentation (`flip_augment`; twice the compute).
+        native: Run each video at its own resolution (padded to the stride, never resized),
+            ignoring `img_size`: for weights trained with `DataConfig.native_windows`.
     """
 
     img_size: int = 640
@@ -49,6 +51,7 @@ class EvalSettings:
     max_detections: int = 300
     classes: tuple[int, ...] | None = None
     augment: bool = False
+    native: bool = False
 
 
 @dataclass
@@ -136,7 +139,8 @@ def detect_video(detector: Detector, video: Video, frames: Sequence[int],
     """
     clips = [clip_indices(f, detector.cfg.num_frames, 1) for f in frames]
     needed = sorted({i for clip in clips for i in clip})
-    box = letterbox_params(video.frame_size, settings.img_size, max(detector.cfg.strides), square=False)
+    size = max(video.frame_size) if settings.native else settings.img_size
+    box = letterbox_params(video.frame_size, size, max(detector.cfg.strides), square=False)
     store: dict[int, list[torch.Tensor]] = {}
     results: list[Detections] = []
     ready = 0  # clips[:ready] have every frame's features

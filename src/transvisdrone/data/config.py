@@ -117,6 +117,11 @@ class DataConfig:
         cache_dir: Folder for decoded-frame caches of video files; None decodes on the fly.
         cache_max_side: If set, cached frames are stored shrunk to this longer side (at least
             `img_size`): a cache at training resolution, a fraction of a full-size one on disk.
+        native_windows: Train on windows of at most img_size x img_size cut from the frames at
+            their own scale (`windows.py`) instead of whole frames shrunk to img_size, so small
+            objects keep their pixels; the detector is then run at each video's own resolution
+            (`EvalSettings.native`). Frames come at their stored scale, so `cache_max_side` must
+            not shrink them (set it to the largest frame side, or leave it unset).
         on_error: "raise" stops at the first bad video or box; "skip" drops it with a warning count.
         seed: Base seed of all sampling and augmentation draws.
         augment: Augmentation strengths.
@@ -133,6 +138,7 @@ class DataConfig:
     epoch_size: int | None = None
     cache_dir: str | None = field(default_factory=default_cache_dir)
     cache_max_side: int | None = None
+    native_windows: bool = False
     on_error: str = "raise"
     seed: int = 0
     augment: AugmentConfig = field(default_factory=AugmentConfig)

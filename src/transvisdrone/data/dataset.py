@@ -31,6 +31,7 @@ from .mosaic import draw_centre, mosaic_clip
 from .sources import load_split
 from .transforms import augment_clip, letterbox_clip
 from .video import Video
+from .windows import native_window
 
 
 @dataclass
@@ -157,7 +158,10 @@ class ClipDataset(Dataset):
         stride = int(rng.integers(1, self.cfg.max_skip + 2)) if rng is not None else 1
         video = self.videos[v]
         indices = clip_indices(frame, self.cfg.num_frames, stride)
-        return read_clip(video, indices), indices, [video.is_labelled(i) for i in indices]
+        clip = read_clip(video, indices)
+        if rng is not None and self.cfg.native_windows:
+            clip = native_window(clip, self.cfg.img_size, rng)
+        return clip, indices, [video.is_labelled(i) for i in indices]
 
     def __getitem__(self, item: int) -> ClipSample | None:
         v, frame = (int(x) for x in self.items[item])
@@ -177,7 +181,8 @@ class ClipDataset(Dataset):
         video = self.videos[v]
         clip, indices, labelled = self._read(v, frame, rng)
         box = letterbox_params(video.frame_size, size)  # recorded: maps input pixels to the labels' pixels
-        read_box = letterbox_params(clip.frames[0].shape[:2], size)  # the same geometry, from the frames as read
+        # the same geometry, from the frames (or native windows) as read
+        read_box = letterbox_params(clip.frames[0].shape[:2], size, scaleup=not self.cfg.native_windows)
         if rng is None:
             return _to_sample(letterbox_clip(clip, read_box), video.name, indices, box, labelled)
         if rng.random() < aug.mosaic:
@@ -188,7 +193,8 @@ class ClipDataset(Dataset):
             centres = (
                 [draw_centre(size, rng)] * t if aug.consistent else [draw_centre(size, rng) for _ in range(t)]
             )
-            clip = mosaic_clip([clip] + [p[0] for p in partners], centres, size)
+            clip = mosaic_clip([clip] + [p[0] for p in partners], centres, size,
+                               scaleup=not self.cfg.native_windows)
             labelled = [all(flags) for flags in zip(labelled, *(p[2] for p in partners), strict=True)]
         else:
             clip = letterbox_clip(clip, read_box)

@@ -40,11 +40,13 @@ def mosaic_frame(
     classes: list[np.ndarray],
     centre: tuple[int, int],
     size: int,
+    scaleup: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One 2x2 mosaic frame.
 
     Args:
-        frames: Four Array[H_k, W_k, 3] uint8 frames; each is resized to `size` on its longer side.
+        frames: Four Array[H_k, W_k, 3] uint8 frames; each is resized to `size` on its longer side
+            (without `scaleup`, only a frame larger than that is).
         boxes: Four Array[n_k, 4] float32 xyxy boxes in their frame's pixels.
         classes: Four Array[n_k] int64.
         centre: Where the four tiles meet, (x, y) on the canvas.
@@ -57,6 +59,8 @@ def mosaic_frame(
     out_boxes, out_classes = [], []
     for k, (frame, b, c) in enumerate(zip(frames, boxes, classes, strict=True)):
         r = size / max(frame.shape[:2])
+        if not scaleup:
+            r = min(r, 1.0)
         h, w = round(frame.shape[0] * r), round(frame.shape[1] * r)
         if (h, w) != frame.shape[:2]:
             frame = cv2.resize(frame, (w, h), interpolation=cv2.INTER_LINEAR)
@@ -72,9 +76,9 @@ def mosaic_frame(
     return canvas, np.concatenate(out_boxes).astype(np.float32), np.concatenate(out_classes)
 
 
-def mosaic_clip(clips: list[Clip], centres: list[tuple[int, int]], size: int) -> Clip:
+def mosaic_clip(clips: list[Clip], centres: list[tuple[int, int]], size: int, scaleup: bool = True) -> Clip:
     """Mosaic of four clips of equal length, frame by frame, with one centre per frame (the same
-    centre on every frame for temporally consistent augmentation)."""
+    centre on every frame for temporally consistent augmentation); `scaleup` as in `mosaic_frame`."""
     frames, boxes, classes = [], [], []
     for t, centre in enumerate(centres):
         canvas, b, c = mosaic_frame(
@@ -83,6 +87,7 @@ def mosaic_clip(clips: list[Clip], centres: list[tuple[int, int]], size: int) ->
             [clip.classes[t] for clip in clips],
             centre,
             size,
+            scaleup,
         )
         frames.append(canvas)
         boxes.append(b)
