@@ -139,3 +139,34 @@ def test_augment_equals_the_python_api_and_is_refused_with_onnxruntime(setup, tm
         np.testing.assert_allclose(sorted(entry["scores"]), sorted(det.scores), atol=1e-4)
     assert detect(setup, tmp_path, "--augment", "--backend", "onnxruntime") == 2
     assert "--augment runs on --backend torch only" in capsys.readouterr().err
+
+
+def test_weights_trained_on_native_windows_run_at_each_frames_own_size(setup, tmp_path, monkeypatch):
+    from safetensors.torch import load_file, save_file
+
+    from transvisdrone.stream import StreamingDetector
+    from transvisdrone.weights import default_img_size, read_metadata
+
+    weights, video, frames = setup
+    native = tmp_path / "native.safetensors"
+    save_file(load_file(str(weights)), str(native), metadata={**read_metadata(weights), "native_windows": "true",
+                                                              "img_size": "64"})
+    assert default_img_size(native) is None and default_img_size(weights) == 640  # no img_size: the fallback
+    inputs = []
+    original = StreamingDetector._letterbox
+
+    def spy(self, stream, frame):
+        box = original(self, stream, frame)
+        inputs.append(box.input_size)
+        return box
+
+    monkeypatch.setattr(StreamingDetector, "_letterbox", spy)
+    assert main(["detect", str(video), "--weights", str(native), "--out", str(tmp_path / "a"), "--max-frames", "2",
+                 "--no-progress"]) == 0
+    assert set(inputs) == {(96, 128)}  # the 128x96 frames as they are, not the trained 64 px
+    inputs.clear()
+    assert main(["detect", str(video), "--weights", str(native), "--img", "64", "--out", str(tmp_path / "b"),
+                 "--max-frames", "2", "--no-progress"]) == 0
+    assert set(inputs) == {(64, 64)}  # 64x48, padded to the stride
+    detector = Detector.from_weights(native)
+    assert len(detector.predict(frames[:2], img_size=None)) == 2

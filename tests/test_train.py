@@ -132,3 +132,12 @@ def test_ema_tau_sets_how_fast_the_weight_average_ramps_up(synth_yaml, tmp_path)
     assert Trainer(cfg, synth_yaml, tmp_path / "run", CPU).ema.tau == 100.0
     with pytest.raises(ConfigError, match="ema_tau"):
         load_train_config(None, {**TINY, "ema_tau": 0})
+
+
+def test_a_run_on_native_windows_says_so_in_its_weights(synth_yaml, tmp_path):
+    from transvisdrone.weights import default_img_size, read_metadata
+
+    best = train(synth_yaml, tmp_path / "native", data={**TINY["data"], "native_windows": True})
+    assert read_metadata(best)["native_windows"] == "true" and default_img_size(best) is None
+    plain = train(synth_yaml, tmp_path / "plain")
+    assert "native_windows" not in read_metadata(plain) and default_img_size(plain) == 64

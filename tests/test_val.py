@@ -172,3 +172,22 @@ def test_errors_exit_2(case: str, synth_yaml: Path, weights: Path, tmp_path: Pat
     named = {"missing_weights": "none.safetensors", "missing_split": "holdout", "no_inputs": "--data",
              "bad_predictions": "none.json", "bad_class": "'bird'"}[case]
     assert "error" in err and named in err
+
+
+def test_val_runs_weights_trained_on_native_windows_at_each_videos_own_size(
+        synth_yaml: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import transvisdrone.evaluation as evaluation
+
+    native = tmp_path / "native.safetensors"
+    save_weights(build_model(ModelConfig.preset("n", num_frames=3, width_multiple=0.125)), native,
+                 metadata={"img_size": "64", "native_windows": "true"})
+    inputs = []
+    original = evaluation.frame_to_tensor
+    monkeypatch.setattr(evaluation, "frame_to_tensor", lambda frame, box: inputs.append(box.input_size)
+                        or original(frame, box))
+    argv = ["val", "--weights", str(native), "--data", str(synth_yaml), "--split", "test", "--every", "8",
+            "--out", str(tmp_path / "run"), "--no-progress", "--cache-dir", str(tmp_path / "cache")]
+    assert main(argv) == 0
+    assert set(inputs) == {(96, 128)}  # the 128x96 synthetic frames at their own size, not 64 px
+    timing = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert timing["settings"]["img"] is None

@@ -60,7 +60,7 @@ class Detector:
         save_weights(self.model, path)
 
     @torch.inference_mode()
-    def predict(self, frames: Sequence[np.ndarray] | np.ndarray, img_size: int = 640, conf: float = 0.25,
+    def predict(self, frames: Sequence[np.ndarray] | np.ndarray, img_size: int | None = 640, conf: float = 0.25,
                 iou: float = 0.45, max_detections: int = 300, batch_size: int = 8,
                 classes: Sequence[int | str] | None = None, augment: bool = False) -> list[Detections]:
         """Detect in consecutive frames of one video; frame f is scored on the causal clip ending at f.
@@ -69,7 +69,8 @@ class Detector:
 
         Args:
             frames: Consecutive frames, each (H, W, 3) BGR uint8 as OpenCV reads them, or (H, W) grey.
-            img_size: Longer side of the network input, in pixels.
+            img_size: Longer side of the network input, in pixels; None runs the frames at their own
+                size (for weights trained on native windows: `weights.default_img_size`).
             conf: Score threshold; iou: NMS IoU threshold; max_detections: kept per frame.
             batch_size: Frames per backbone batch and clips per temporal batch.
             classes: Report only these classes, by name (`["drone"]`) or index (None: all).
@@ -97,7 +98,7 @@ class Detector:
                                    max_detections, indices)
         return results
 
-    def stream(self, source: str | int | Path | Iterable[np.ndarray], img_size: int = 640, conf: float = 0.25,
+    def stream(self, source: str | int | Path | Iterable[np.ndarray], img_size: int | None = 640, conf: float = 0.25,
                iou: float = 0.45, max_detections: int = 300, track: bool = False,
                cache_layers: bool = False, classes: Sequence[int | str] | None = None,
                augment: bool = False) -> Iterator[FrameResult]:

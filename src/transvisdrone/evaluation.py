@@ -139,7 +139,7 @@ def detect_video(detector: Detector, video: Video, frames: Sequence[int],
     """
     clips = [clip_indices(f, detector.cfg.num_frames, 1) for f in frames]
     needed = sorted({i for clip in clips for i in clip})
-    size = max(video.frame_size) if settings.native else settings.img_size
+    size = None if settings.native else settings.img_size
     box = letterbox_params(video.frame_size, size, max(detector.cfg.strides), square=False)
     store: dict[int, list[torch.Tensor]] = {}
     results: list[Detections] = []

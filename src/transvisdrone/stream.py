@@ -99,7 +99,8 @@ class StreamingDetector:
     Args:
         backend: `TorchStreamBackend` or `stream_onnx.OnnxStreamBackend`.
         num_streams: Streams stepped together by `update`.
-        img_size: Longer side of the network input in pixels (fixed by exported backends).
+        img_size: Longer side of the network input in pixels (fixed by exported backends); None
+            runs each stream at its frames' own size (weights trained on native windows).
         conf: Score threshold; iou: NMS IoU threshold; max_detections: kept per frame.
         classes: Report only these class indices (None: all).
         square: Letterbox to img_size x img_size; default only for several streams (they are
@@ -109,7 +110,7 @@ class StreamingDetector:
             streams of their own, at twice the compute. PyTorch backend only.
     """
 
-    def __init__(self, backend: StreamBackend, num_streams: int = 1, img_size: int = 640, conf: float = 0.25,
+    def __init__(self, backend: StreamBackend, num_streams: int = 1, img_size: int | None = 640, conf: float = 0.25,
                  iou: float = 0.45, max_detections: int = 300, square: bool | None = None,
                  profile: bool = False, classes: Collection[int] | None = None, augment: bool = False) -> None:
         if augment and not isinstance(backend, TorchStreamBackend):

@@ -52,6 +52,18 @@ def trained_img_size(path: str | Path, fallback: int = 640) -> int:
     return int(read_metadata(path).get("img_size", fallback))
 
 
+def trained_native(path: str | Path) -> bool:
+    """Whether a weights file was trained on native-scale windows (`DataConfig.native_windows`; its
+    `native_windows` metadata), so that it runs at each frame's own resolution."""
+    return read_metadata(path).get("native_windows") == "true"
+
+
+def default_img_size(path: str | Path) -> int | None:
+    """The input size to run a weights file at when the user names none: None (each frame at its own
+    size) for weights trained on native windows, else the size they were trained at."""
+    return None if trained_native(path) else trained_img_size(path)
+
+
 def atomic_write(path: str | Path, write: Callable[[str], None]) -> None:
     """Call `write(tmp_path)` then rename the temp file onto `path`, so a crash never leaves half a file."""
     path = Path(path)

@@ -19,7 +19,7 @@ from .weights import atomic_write, load_weights, read_metadata
 
 #: metadata that describes the averaged model as well as each ingredient; the rest (epoch,
 #: provenance, validation numbers) belongs to one ingredient and is dropped
-KEPT_METADATA = ("format", "format_version", "model_config", "img_size")
+KEPT_METADATA = ("format", "format_version", "model_config", "img_size", "native_windows")
 
 
 def average_state_dicts(states: Sequence[dict[str, torch.Tensor]], names: Sequence[str]) -> dict[str, torch.Tensor]:
@@ -53,10 +53,10 @@ def average_weights(paths: Sequence[str | Path], out: str | Path) -> dict[str, s
         raise WeightsError(f"averaging needs at least two weights files, got {len(paths)}")
     metas = [read_metadata(p) for p in paths]
     for path, meta in zip(paths[1:], metas[1:], strict=True):
-        for key in ("model_config", "img_size"):
+        for key in ("model_config", "img_size", "native_windows"):
             if meta.get(key) != metas[0].get(key):
                 raise WeightsError(f"{path}: its {key} differs from that of {paths[0]}; only weights of "
-                                   "one architecture and input size can be averaged")
+                                   "one architecture, input size and training scale can be averaged")
     states = [load_weights(p)[1] for p in paths]
     tensors = average_state_dicts(states, [str(p) for p in paths])
     meta = {k: metas[0][k] for k in KEPT_METADATA if k in metas[0]}

@@ -16,7 +16,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
     p.add_argument("--weights", help="weights file (default: the shipped real-video weights; on the generated "
                                      "clip, the shipped synthetic-domain weights)")
-    p.add_argument("--img", type=int, help="input size (default: the size the weights were trained at)")
+    p.add_argument("--img", type=int, help="input size (default: the size the weights were trained at; each "
+                   "frame's own size for weights trained on native windows)")
     p.add_argument("--conf", type=float, default=0.25, help="score threshold (default 0.25)")
     p.add_argument("--frames", type=int, default=90, help="length of the generated clip (default 90)")
     p.add_argument("--seed", type=int, default=2026, help="seed of the generated clip")
@@ -37,13 +38,13 @@ def run(args: argparse.Namespace) -> int:
     from ..api import Detector
     from ..metrics import FramePredictions, FrameTruth, evaluate
     from ..outputs import AnnotatedVideo, open_writer
-    from ..weights import read_metadata, shipped_weights, synthetic_demo_weights
+    from ..weights import default_img_size, shipped_weights, synthetic_demo_weights
 
     # The real-video weights do not know the generated clip's rendered drones (out of their domain),
     # so the generated clip runs the weights trained on such clips.
     weights = args.weights or (synthetic_demo_weights() if args.source is None else shipped_weights())
     detector = Detector.from_weights(weights, args.device)
-    img = args.img or int(read_metadata(weights).get("img_size", 640))
+    img = args.img or default_img_size(weights)
     truth_boxes = None
     if args.source is None:
         source, truth_boxes = generated_clip(args.frames, args.seed)
@@ -74,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
         summary.update({"ap50": metrics.ap50, "precision": metrics.precision, "recall": metrics.recall,
                         "targets": metrics.targets})
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    print(f"TransVisDrone-{detector.cfg.scale} T={detector.cfg.num_frames} ({weights}) streaming at {img} px on "
+    size = f"{img} px" if img else "each frame's own resolution"
+    print(f"TransVisDrone-{detector.cfg.scale} T={detector.cfg.num_frames} ({weights}) streaming at {size} on "
           f"{detector.device}: {count} frames, {summary['fps']} frames/s, {summary['detections']} detections")
     if truth_boxes is not None:
         print(f"scored against the clip's {summary['targets']} known drone boxes (conf >= {args.conf}): AP50 "

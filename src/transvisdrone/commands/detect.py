@@ -23,7 +23,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
                    help="weights (.safetensors; default: the weights shipped with the package); with --backend "
                         "onnxruntime, an export's .onnx.json or its folder")
     p.add_argument("--img", type=int,
-                   help="network input size, longer side (default: the size the weights were trained at)")
+                   help="network input size, longer side (default: the size the weights were trained at; "
+                        "each frame's own size for weights trained on native windows)")
     p.add_argument("--conf", type=float, default=0.25, help="score threshold (default 0.25)")
     p.add_argument("--iou", type=float, default=0.45, help="NMS IoU threshold (default 0.45)")
     p.add_argument("--classes", nargs="+", help="report only these classes, by name or index (e.g. drone)")
@@ -59,12 +60,12 @@ def _engine(args: argparse.Namespace, conf: float) -> tuple[StreamingDetector, l
         cfg, img = backend.cfg, args.img or 640  # an export's fixed input size overrides it
     else:
         from ..api import Detector
-        from ..weights import trained_img_size, weights_or_shipped
+        from ..weights import default_img_size, weights_or_shipped
 
         weights = weights_or_shipped(args.weights)
         detector = Detector.from_weights(weights, args.device)
         backend, cfg = TorchStreamBackend(detector.model, cache_layers=args.cache_layers), detector.cfg
-        img = args.img or trained_img_size(weights)
+        img = args.img or default_img_size(weights)
     engine = StreamingDetector(backend, img_size=img, conf=conf, iou=args.iou, classes=cfg.class_indices(args.classes),
                                augment=args.augment)
     return engine, cfg.names

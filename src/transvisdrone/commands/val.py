@@ -24,7 +24,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--data", type=Path, help="data YAML")
     p.add_argument("--split", default="test", help="split to evaluate (default test)")
     p.add_argument("--img", type=int,
-                   help="longer side of the network input (default: the size the weights were trained at)")
+                   help="longer side of the network input (default: the size the weights were trained at; "
+                        "each video's own size for weights trained on native windows)")
     p.add_argument("--every", type=int, default=4,
                    help="score every k-th frame of interest (default 4, the Dogfight protocol)")
     p.add_argument("--conf", type=float, default=0.001, help="score threshold before NMS (default 0.001)")
@@ -111,13 +112,13 @@ def _evaluate(args: argparse.Namespace
     from ..data.sources import load_split
     from ..evaluation import EvalSettings, evaluate_videos
     from ..predictions_file import write_predictions_file
-    from ..weights import trained_img_size, weights_or_shipped
+    from ..weights import default_img_size, weights_or_shipped
 
     if args.data is None:
         raise ConfigError("val needs --data (or --predictions FILE to re-score)")
     args.weights = weights_or_shipped(args.weights)
-    args.img = args.img or trained_img_size(args.weights)
-    if args.every < 1 or args.batch < 1 or args.img < 32:
+    args.img = args.img or default_img_size(args.weights)
+    if args.every < 1 or args.batch < 1 or (args.img is not None and args.img < 32):
         raise ConfigError(f"need --every >= 1, --batch >= 1, --img >= 32; got {args.every}, {args.batch},"
                           f" {args.img}")
     spec = load_dataset_spec(args.data)
@@ -125,7 +126,8 @@ def _evaluate(args: argparse.Namespace
         raise ConfigError(f"{args.data}: no split {args.split!r}; it has {', '.join(spec.splits) or 'none'}")
     detector = Detector.from_weights(args.weights, args.device)
     videos = load_split(spec, args.split, args.cache_dir, cache_max_side=args.cache_max_side)
-    settings = EvalSettings(img_size=args.img, conf=args.conf, iou=args.iou, batch_size=args.batch,
+    settings = EvalSettings(img_size=args.img or 640, native=args.img is None, conf=args.conf, iou=args.iou,
+                            batch_size=args.batch,
                             classes=detector.cfg.class_indices(args.classes), augment=args.augment)
     result = evaluate_videos(detector, videos, args.every, settings, progress=not args.no_progress)
     write_predictions_file(args.out / "predictions.json", result.truths, result.predictions, result.fps)

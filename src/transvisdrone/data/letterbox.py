@@ -43,15 +43,18 @@ class Letterbox:
         return out
 
 
-def letterbox_params(orig_size: tuple[int, int], img_size: int, stride: int = 32, square: bool = True,
+def letterbox_params(orig_size: tuple[int, int], img_size: int | None, stride: int = 32, square: bool = True,
                      scaleup: bool = True) -> Letterbox:
     """The letterbox that fits a frame of `orig_size` (h, w) into `img_size` on its longer side.
 
     With `square` the input is `img_size x img_size` (training, batching); otherwise each side is
     padded only to the next multiple of `stride` (faster inference on wide video). Without
     `scaleup` a frame smaller than `img_size` keeps its size (padded only), as YOLOv5's letterbox.
+    `img_size=None` keeps every frame at its own size: the native resolution of weights trained
+    with `DataConfig.native_windows`.
     """
     h, w = orig_size
+    img_size = max(h, w) if img_size is None else img_size
     scale = min(img_size / h, img_size / w)
     if not scaleup:
         scale = min(scale, 1.0)

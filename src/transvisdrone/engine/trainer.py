@@ -270,8 +270,10 @@ class Trainer:
         ap = -1.0 if ap is None or math.isnan(ap) else ap
         if ap > self.best_ap or not self.validating:
             self.best_ap = max(ap, self.best_ap)
-            save_weights(final, self.out / "best.safetensors",
-                         metadata={"epoch": str(epoch + 1), "img_size": str(self.cfg.data.img_size)})
+            metadata = {"epoch": str(epoch + 1), "img_size": str(self.cfg.data.img_size)}
+            if self.cfg.data.native_windows:
+                metadata["native_windows"] = "true"
+            save_weights(final, self.out / "best.safetensors", metadata=metadata)
         save_checkpoint(self.out / "last.ckpt", self.state(epoch))
         run_log.append_row(self.out / "results.csv", row)
         if writer is not None:
