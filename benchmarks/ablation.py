@@ -25,7 +25,9 @@ are scored, so a detector trained with the confusers as classes of their own is 
 named `RUN-augment`); `evaluate --img N` scores at another input size than the trained one (rows
 named `RUN-imgN`), how far a detector holds when its drones appear larger or smaller; a run
 folder whose `best.safetensors` is an average of weights files (`transvisdrone average-weights`) is
-scored as a row with no training budget of its own.
+scored as a row with no training budget of its own; a run trained on native-scale windows
+(`data.native_windows`) is scored and timed at each video's own resolution, its val videos decoded
+from the source files (its `img` cell reads `320 native`).
 """
 
 from __future__ import annotations
@@ -155,7 +157,7 @@ def score(truths: list[FrameTruth], predictions: list[FramePredictions],
             "targets_by_size": metrics.targets_by_size}
 
 
-def stream_fps(detector: Detector, frames: list[np.ndarray], img_size: int, augment: bool = False) -> float:
+def stream_fps(detector: Detector, frames: list[np.ndarray], img_size: int | None, augment: bool = False) -> float:
     """Frames per second of the streaming engine on `frames` (batch 1, after 10 warm-up frames)."""
     engine = StreamingDetector.from_model(detector.model, img_size=img_size, conf=0.25, augment=augment)
     for frame in frames[:10]:
@@ -188,8 +190,11 @@ def trained_native(run: Path) -> bool:
 
 
 def arm_fps(run: Path, fps_frames: list[np.ndarray], augment: bool = False) -> float:
+    """Single-stream FPS of `run` on `fps_frames`, at its trained input size or, for a run on native
+    windows, at the frames' own size."""
     weights = run / "best.safetensors"
-    return stream_fps(Detector.from_weights(weights), fps_frames, trained_img_size(weights), augment)
+    img_size = None if trained_native(run) else trained_img_size(weights)
+    return stream_fps(Detector.from_weights(weights), fps_frames, img_size, augment)
 
 
 def peer_fps(weights: str, fps_frames: list[np.ndarray]) -> float:
@@ -321,9 +326,14 @@ def evaluate_runs(runs: list[Path], peer: str | None, every: int, out: Path, aug
 
 def measure_fps(runs: list[Path], peer: str | None, out: Path, augment: bool = False) -> None:
     """Add single-stream FPS to the rows in `out`, one model after the other (run on an idle machine)."""
-    video = next(v for v in validation_videos() if Path(v.name).name.upper().startswith("V_DRONE"))
-    frames = [video.frame(i) for i in range(min(110, video.num_frames))]
-    measured = {row_name(run, augment): lambda run=run: arm_fps(run, frames, augment) for run in runs}
+    def visible_frames(native: bool) -> list[np.ndarray]:
+        """The first 110 frames of the first visible drone video, from the 320 px cache or at full size."""
+        video = next(v for v in validation_videos(native=native) if Path(v.name).name.upper().startswith("V_DRONE"))
+        return [video.frame(i) for i in range(min(110, video.num_frames))]
+
+    frames = visible_frames(False)
+    measured = {row_name(run, augment): lambda run=run: arm_fps(
+        run, visible_frames(True) if trained_native(run) else frames, augment) for run in runs}
     if peer:
         measured[PEER] = lambda: peer_fps(peer, frames)
     for name, fps in measured.items():
