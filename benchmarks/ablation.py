@@ -238,7 +238,7 @@ def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video],
         budget = {**budget, "trained_img_size": budget["img_size"], "img_size": img_size}
     # drone detections only: a detector trained with confuser classes (configs/svanstrom-4class.yaml)
     # also reports birds, airplanes and helicopters, which are no false alarms of a drone detector
-    settings = EvalSettings(img_size=budget["img_size"], classes=(DRONE,), augment=augment, native=native)
+    settings = EvalSettings(img_size=None if native else budget["img_size"], classes=(DRONE,), augment=augment)
     result = evaluate_videos(detector, videos, every, settings, progress=True)
     return {**budget, "augment": augment, "native": native, **score(result.truths, result.predictions, objects)}
 

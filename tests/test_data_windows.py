@@ -120,5 +120,5 @@ def test_native_evaluation_runs_each_video_at_its_own_resolution(tmp_path: Path)
         spy = _InputSizes(model)
         detector = Detector(model, torch.device("cpu"))
         detector.model = spy
-        result = evaluate_videos(detector, videos, 3, EvalSettings(img_size=64, native=native), progress=False)
+        result = evaluate_videos(detector, videos, 3, EvalSettings(img_size=None if native else 64), progress=False)
         assert spy.seen == {expected} and len(result.truths) == 2

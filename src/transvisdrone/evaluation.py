@@ -33,25 +33,24 @@ class EvalSettings:
     """Inference settings of an evaluation.
 
     Attributes:
-        img_size: Longer side of the network input, in pixels.
+        img_size: Longer side of the network input, in pixels; None runs each video at its own
+            resolution (padded to the stride, never resized), for weights trained with
+            `DataConfig.native_windows`.
         conf: Score threshold before NMS (low, so the PR curve reaches high recall).
         iou: NMS IoU threshold.
         batch_size: Frames per backbone batch and clips per temporal batch.
         max_detections: Detections kept per frame.
         classes: Score only detections of these class indices (None: all).
         augment: Horizontal-flip test-time augmentation (`flip_augment`; twice the compute).
-        native: Run each video at its own resolution (padded to the stride, never resized),
-            ignoring `img_size`: for weights trained with `DataConfig.native_windows`.
     """
 
-    img_size: int = 640
+    img_size: int | None = 640
     conf: float = 0.001
     iou: float = 0.6
     batch_size: int = 8
     max_detections: int = 300
     classes: tuple[int, ...] | None = None
     augment: bool = False
-    native: bool = False
 
 
 @dataclass
@@ -139,8 +138,7 @@ def detect_video(detector: Detector, video: Video, frames: Sequence[int],
     """
     clips = [clip_indices(f, detector.cfg.num_frames, 1) for f in frames]
     needed = sorted({i for clip in clips for i in clip})
-    size = None if settings.native else settings.img_size
-    box = letterbox_params(video.frame_size, size, max(detector.cfg.strides), square=False)
+    box = letterbox_params(video.frame_size, settings.img_size, max(detector.cfg.strides), square=False)
     store: dict[int, list[torch.Tensor]] = {}
     results: list[Detections] = []
     ready = 0  # clips[:ready] have every frame's features

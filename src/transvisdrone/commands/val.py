@@ -126,8 +126,7 @@ def _evaluate(args: argparse.Namespace
         raise ConfigError(f"{args.data}: no split {args.split!r}; it has {', '.join(spec.splits) or 'none'}")
     detector = Detector.from_weights(args.weights, args.device)
     videos = load_split(spec, args.split, args.cache_dir, cache_max_side=args.cache_max_side)
-    settings = EvalSettings(img_size=args.img or 640, native=args.img is None, conf=args.conf, iou=args.iou,
-                            batch_size=args.batch,
+    settings = EvalSettings(img_size=args.img, conf=args.conf, iou=args.iou, batch_size=args.batch,
                             classes=detector.cfg.class_indices(args.classes), augment=args.augment)
     result = evaluate_videos(detector, videos, args.every, settings, progress=not args.no_progress)
     write_predictions_file(args.out / "predictions.json", result.truths, result.predictions, result.fps)

@@ -260,8 +260,8 @@ class Trainer:
         final = self.ema.module if self.ema is not None else self.model
         last = epoch + 1 == self.cfg.epochs
         if self.validating and ((epoch + 1) % self.cfg.val_every == 0 or last):
-            metrics = validate(final, self.val_set.videos, self.device, self.cfg.data.img_size,
-                               self.cfg.data.eval_every, native=self.cfg.data.native_windows)
+            img_size = None if self.cfg.data.native_windows else self.cfg.data.img_size
+            metrics = validate(final, self.val_set.videos, self.device, img_size, self.cfg.data.eval_every)
             row.update({"val/ap50": metrics.ap50, "val/precision": metrics.precision, "val/recall": metrics.recall,
                         "val/f1": metrics.f1})
             print(f"epoch {epoch + 1}: val AP50 {metrics.ap50:.4f}  P {metrics.precision:.3f}  "

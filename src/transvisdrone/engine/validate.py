@@ -12,11 +12,11 @@ from ..models import TransVisDrone
 
 
 @torch.inference_mode()
-def validate(model: TransVisDrone, videos: list[Video], device: torch.device, img_size: int, every: int,
-             conf: float = 0.001, iou: float = 0.6, native: bool = False) -> Metrics:
+def validate(model: TransVisDrone, videos: list[Video], device: torch.device, img_size: int | None, every: int,
+             conf: float = 0.001, iou: float = 0.6) -> Metrics:
     """AP50 and best-F1 P/R of `model` on every `every`-th labelled frame of `videos` (the paper's
-    protocol), each frame's backbone + neck computed once, at `img_size` or, with `native`, at each
+    protocol), each frame's backbone + neck computed once, at `img_size` or, when it is None, at each
     video's own resolution. Leaves `model` in eval mode."""
-    settings = EvalSettings(img_size=img_size, conf=conf, iou=iou, native=native)
+    settings = EvalSettings(img_size=img_size, conf=conf, iou=iou)
     result = evaluate_videos(Detector(model, device), videos, every, settings, progress=False)
     return evaluate(result.truths, result.predictions)
