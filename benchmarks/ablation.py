@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import json
 import os
 import subprocess
@@ -308,11 +309,12 @@ def evaluate_runs(runs: list[Path], peer: str | None, every: int, out: Path, aug
     videos = validation_videos()
     objects = {v.name: v for v in validation_videos(DATA_CONFUSER_CLASSES) if is_confuser(v.name)}
     out.mkdir(parents=True, exist_ok=True)
+    source_videos = functools.cache(lambda: validation_videos(native=True))  # opened once, if a run needs them
 
     def score_run(run: Path) -> dict[str, object]:
         native = trained_native(run) and not img_size
-        return evaluate_arm(run, validation_videos(native=True) if native else videos, every, objects, out,
-                            augment, img_size, native)
+        return evaluate_arm(run, source_videos() if native else videos, every, objects, out, augment, img_size,
+                            native)
 
     rows = [(row_name(run, augment, img_size), lambda run=run: score_run(run)) for run in runs]
     if peer:
@@ -326,6 +328,7 @@ def evaluate_runs(runs: list[Path], peer: str | None, every: int, out: Path, aug
 
 def measure_fps(runs: list[Path], peer: str | None, out: Path, augment: bool = False) -> None:
     """Add single-stream FPS to the rows in `out`, one model after the other (run on an idle machine)."""
+    @functools.cache
     def visible_frames(native: bool) -> list[np.ndarray]:
         """The first 110 frames of the first visible drone video, from the 320 px cache or at full size."""
         video = next(v for v in validation_videos(native=native) if Path(v.name).name.upper().startswith("V_DRONE"))
