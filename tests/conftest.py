@@ -3,8 +3,11 @@ tiny model that detects something."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
+import cv2
+import numpy as np
 import pytest
 import torch
 
@@ -54,3 +57,25 @@ def confident_model() -> torch.nn.Module:
         for conv in model.head.m:
             conv.weight.mul_(30)
     return model
+
+
+def _write_still_scene(root: Path, size: tuple[int, int] = (96, 128), box: tuple[int, int, int, int] = (40, 30, 70, 50),
+                       name: str = "still", frames: int = 6) -> Path:
+    """A frame folder `root/name` of identical grey frames of `size` (h, w), each with one bright
+    box (x1, y1, x2, y2) labelled on every frame (a still scene), and its data YAML `root/data.yaml`."""
+    folder = root / name
+    folder.mkdir(parents=True)
+    frame = np.full((*size, 3), 80, np.uint8)
+    x1, y1, x2, y2 = box
+    frame[y1:y2, x1:x2] = 250
+    for i in range(frames):
+        cv2.imwrite(str(folder / f"{i:04d}.png"), frame)
+    (root / f"{name}.txt").write_text("".join(f"{i},1,{x1},{y1},{x2},{y2}\n" for i in range(frames)))
+    (root / "data.yaml").write_text(f"format: dogfight\nroot: .\nnames: [drone]\ntrain: [{name}]\n")
+    return root / "data.yaml"
+
+
+@pytest.fixture
+def still_scene() -> Callable[..., Path]:
+    """Writes a still-scene dataset: `still_scene(root, size=(h, w), box=(x1, y1, x2, y2), name=...)`."""
+    return _write_still_scene

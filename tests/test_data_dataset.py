@@ -66,24 +66,11 @@ def test_samples_do_not_depend_on_the_worker(synth_yaml: Path, cache_dir: str) -
     assert not torch.equal(ds[5].clip, serial["clips"][1].mul(255).round().to(torch.uint8))
 
 
-def _static_folder(root: Path, frames: int = 6) -> Path:
-    """A frame folder of identical frames with one box each (a still scene), plus its labels."""
-    folder = root / "still"
-    folder.mkdir(parents=True)
-    frame = np.full((96, 128, 3), 80, np.uint8)
-    frame[30:50, 40:70] = 250
-    for i in range(frames):
-        cv2.imwrite(str(folder / f"{i:04d}.png"), frame)
-    (root / "still.txt").write_text("".join(f"{i},1,40,30,70,50\n" for i in range(frames)))
-    (root / "data.yaml").write_text("format: dogfight\nroot: .\nnames: [drone]\ntrain: [still]\n")
-    return root / "data.yaml"
-
-
 @pytest.mark.parametrize("consistent", [True, False])
 def test_mosaic_and_augment_consistent_across_the_clip(
-    tmp_path: Path, cache_dir: str, consistent: bool
+    tmp_path: Path, cache_dir: str, consistent: bool, still_scene
 ) -> None:
-    data = _static_folder(tmp_path)
+    data = still_scene(tmp_path)
     aug = AugmentConfig(mosaic=1.0, degrees=10, translate=0.1, consistent=consistent)
     ds = build_dataset(data, "train", _cfg(cache_dir, augment=aug), train=True)
     sample = ds[3]
@@ -91,8 +78,8 @@ def test_mosaic_and_augment_consistent_across_the_clip(
     assert all(same) if consistent else not any(same)
 
 
-def test_bad_frame_skipped_or_raised(tmp_path: Path, cache_dir: str) -> None:
-    data = _static_folder(tmp_path)
+def test_bad_frame_skipped_or_raised(tmp_path: Path, cache_dir: str, still_scene) -> None:
+    data = still_scene(tmp_path)
     (tmp_path / "still" / "0002.png").write_bytes(b"broken")
     strict = build_dataset(data, "train", _cfg(cache_dir, augment=AugmentConfig.off()), train=True)
     with pytest.raises(DataError, match=r"0002.png: cannot read image \(frame 2 of still"):

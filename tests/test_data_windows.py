@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import cv2
 import numpy as np
 import torch
 
@@ -66,21 +65,13 @@ def test_letterbox_and_mosaic_without_scaleup_keep_a_small_frame_at_its_size() -
     assert np.allclose(kept[:, 2] - kept[:, 0], 20) and np.allclose(up[:, 2] - up[:, 0], 20 * 64 / 60)
 
 
-def _large_still(root: Path, frames: int = 6) -> Path:
-    """A frame folder of identical 192x256 frames with one 30x20 px box, plus its labels."""
-    folder = root / "large"
-    folder.mkdir(parents=True)
-    frame = np.full((192, 256, 3), 80, np.uint8)
-    frame[130:150, 180:210] = 250
-    for i in range(frames):
-        cv2.imwrite(str(folder / f"{i:04d}.png"), frame)
-    (root / "large.txt").write_text("".join(f"{i},1,180,130,210,150\n" for i in range(frames)))
-    (root / "data.yaml").write_text("format: dogfight\nroot: .\nnames: [drone]\ntrain: [large]\n")
-    return root / "data.yaml"
+def _large_still(still_scene, root: Path) -> Path:
+    """Identical 192x256 frames with one 30x20 px box."""
+    return still_scene(root, size=(192, 256), box=(180, 130, 210, 150), name="large")
 
 
-def test_native_windows_show_the_drone_at_its_own_size(tmp_path: Path) -> None:
-    data = _large_still(tmp_path)
+def test_native_windows_show_the_drone_at_its_own_size(tmp_path: Path, still_scene) -> None:
+    data = _large_still(still_scene, tmp_path)
     sizes = {}
     for native in (False, True):
         cfg = DataConfig(img_size=128, num_frames=3, cache_dir=str(tmp_path / "cache"),
@@ -112,8 +103,8 @@ class _InputSizes(torch.nn.Module):
         return self.model.extract(batch)
 
 
-def test_native_evaluation_runs_each_video_at_its_own_resolution(tmp_path: Path) -> None:
-    data = _large_still(tmp_path)
+def test_native_evaluation_runs_each_video_at_its_own_resolution(tmp_path: Path, still_scene) -> None:
+    data = _large_still(still_scene, tmp_path)
     videos = build_dataset(data, "train", DataConfig(img_size=64, num_frames=2, cache_dir=None), train=False).videos
     model = build_model(ModelConfig.preset("n", num_frames=2, width_multiple=0.125)).eval()
     for native, expected in ((False, (64, 64)), (True, (192, 256))):
