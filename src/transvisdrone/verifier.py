@@ -1,0 +1,124 @@
+"""A second look at each detection: a small clip classifier on crops of the source frames.
+
+The detector sees a frame shrunk to its input size (a 640x512 visible frame at 320 px is halved),
+so a distant drone and a bird are a few pixels alike. The verifier looks again at each detection
+in the frames' own pixels: the same square window around the box, cut from the T frames of the
+clip that ends at the scored frame, resized to `size` x `size`, and scores how drone-like it is.
+The detection's score becomes `score ** (1 - weight) * p ** weight` (`fuse_scores`).
+
+Crops: a square of side `max(context * longer box side, min_side)` source pixels centred on the
+box (pixels past the border are black), resized with bilinear filtering (`cv2.warpAffine`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import cv2
+import numpy as np
+import torch
+from torch import nn
+
+
+@dataclass(frozen=True)
+class VerifierConfig:
+    """Shape of the verifier.
+
+    Attributes:
+        num_frames: T, frames per crop clip (the last one is the scored frame).
+        size: Side of a crop after resizing, in pixels.
+        context: Crop side as a multiple of the box's longer side.
+        min_side: Smallest crop side, in source pixels.
+        width: Channels of the first convolution (doubled twice).
+        weight: Weight of the verifier's probability in the fused score, in [0, 1].
+    """
+
+    num_frames: int = 5
+    size: int = 40
+    context: float = 2.0
+    min_side: float = 24.0
+    width: int = 32
+    weight: float = 0.5
+
+    def to_dict(self) -> dict[str, object]:
+        return asdict(self)
+
+
+def crop_windows(frames: Sequence[np.ndarray], boxes_xyxy: np.ndarray, cfg: VerifierConfig) -> np.ndarray:
+    """Crops of `boxes_xyxy` out of every frame of one clip.
+
+    Args:
+        frames: The T' clip frames, oldest first, each (H, W, 3) BGR or (H, W) grey uint8 at the
+            resolution the boxes are in; fewer than `cfg.num_frames` repeat the oldest one, as
+            `clip_indices` does at a video's start.
+        boxes_xyxy: Array[N, 4] boxes in those frames' pixels.
+
+    Returns:
+        Array[N, T, size, size, 3] uint8 BGR crops.
+    """
+    frames = list(frames)[-cfg.num_frames:]
+    frames = [frames[0]] * (cfg.num_frames - len(frames)) + frames
+    frames = [np.repeat(f[:, :, None], 3, axis=2) if f.ndim == 2 else f for f in frames]
+    out = np.zeros((len(boxes_xyxy), cfg.num_frames, cfg.size, cfg.size, 3), np.uint8)
+    for n, (x1, y1, x2, y2) in enumerate(np.asarray(boxes_xyxy, np.float64)):
+        side = max(cfg.context * max(x2 - x1, y2 - y1), cfg.min_side)
+        scale = cfg.size / side
+        shift = (cfg.size / 2 - scale * (x1 + x2) / 2, cfg.size / 2 - scale * (y1 + y2) / 2)
+        warp = np.array([[scale, 0.0, shift[0]], [0.0, scale, shift[1]]])
+        for t, frame in enumerate(frames):
+            out[n, t] = cv2.warpAffine(frame, warp, (cfg.size, cfg.size), flags=cv2.INTER_LINEAR,
+                                       borderMode=cv2.BORDER_CONSTANT)
+    return out
+
+
+def box_log_sides(boxes_xyxy: np.ndarray) -> np.ndarray:
+    """Array[N] float32: log2 of each box's longer side in source pixels (the verifier's size cue)."""
+    boxes = np.asarray(boxes_xyxy, np.float32).reshape(-1, 4)
+    return np.log2(np.maximum(np.maximum(boxes[:, 2] - boxes[:, 0], boxes[:, 3] - boxes[:, 1]), 1.0))
+
+
+def _conv(c_in: int, c_out: int, stride: int = 1) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(c_in, c_out, 3, stride, 1, bias=False), nn.BatchNorm2d(c_out), nn.SiLU())
+
+
+class ClipVerifier(nn.Module):
+    """Drone-or-not logit of crop clips: the T crops stacked as channels, five 3x3 convolutions
+    (two of stride 2), global average pooling, the box's log size, and two linear layers."""
+
+    def __init__(self, cfg: VerifierConfig = VerifierConfig()) -> None:
+        super().__init__()
+        self.cfg = cfg
+        w = cfg.width
+        self.features = nn.Sequential(_conv(3 * cfg.num_frames, w), _conv(w, 2 * w, 2), _conv(2 * w, 2 * w),
+                                      _conv(2 * w, 4 * w, 2), _conv(4 * w, 4 * w), nn.AdaptiveAvgPool2d(1),
+                                      nn.Flatten())
+        self.classify = nn.Sequential(nn.Linear(4 * w + 1, 2 * w), nn.SiLU(), nn.Linear(2 * w, 1))
+
+    def forward(self, crops: torch.Tensor, log_sides: torch.Tensor) -> torch.Tensor:
+        """Logits Tensor[N] of crops Tensor[N, T, 3, S, S] in [0, 1] and log_sides Tensor[N]."""
+        feats = self.features(crops.flatten(1, 2))
+        return self.classify(torch.cat([feats, log_sides[:, None]], dim=1)).squeeze(1)
+
+
+def crops_to_tensor(crops: np.ndarray) -> torch.Tensor:
+    """Array[N, T, S, S, 3] uint8 BGR -> Tensor[N, T, 3, S, S] float RGB in [0, 1]."""
+    return torch.from_numpy(np.ascontiguousarray(crops[..., ::-1])).permute(0, 1, 4, 2, 3).float().div_(255.0)
+
+
+@torch.inference_mode()
+def drone_probabilities(model: ClipVerifier, frames: Sequence[np.ndarray], boxes_xyxy: np.ndarray) -> np.ndarray:
+    """Array[N] float32: the verifier's probability that each box of the clip's last frame is a drone."""
+    if not len(boxes_xyxy):
+        return np.zeros(0, np.float32)
+    device = next(model.parameters()).device
+    crops = crops_to_tensor(crop_windows(frames, boxes_xyxy, model.cfg)).to(device)
+    sides = torch.from_numpy(box_log_sides(boxes_xyxy)).to(device)
+    return torch.sigmoid(model.eval()(crops, sides)).float().cpu().numpy()
+
+
+def fuse_scores(scores: np.ndarray, probabilities: np.ndarray, weight: float) -> np.ndarray:
+    """Array[N] float32: `scores ** (1 - weight) * probabilities ** weight` (a weighted geometric mean)."""
+    if not 0.0 <= weight <= 1.0:
+        raise ValueError(f"weight must be in [0, 1], got {weight}")
+    return (np.power(scores, 1.0 - weight) * np.power(probabilities, weight)).astype(np.float32)
