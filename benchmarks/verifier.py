@@ -9,7 +9,8 @@ files, and keeps a crop clip (the T frames at the video's own resolution) of eac
 clearly a drone (IoU >= 0.5 with a labelled box) or clearly not (IoU < 0.1), and of every labelled
 drone box, shifted and resized at random as a detector's box would be. `train` fits the verifier
 on them; `evaluate` scores the validation split as `benchmarks/ablation.py evaluate` does, the
-detector alone and the detector with the verifier in the same run, one JSON row each.
+detector alone and the detector with the verifier in the same pass (the verified row among the
+ablation table's rows, `benchmarks/ablation/results/NAME.json`).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from transvisdrone.data.dataset_yaml import load_dataset_spec
 from transvisdrone.data.sources import load_split
 from transvisdrone.evaluation import EvalSettings, detect_video, scored_frames
 from transvisdrone.metrics_frames import FramePredictions, FrameTruth
+from transvisdrone.predictions_file import write_predictions_file
 from transvisdrone.track import iou_matrix
 from transvisdrone.verifier import (
     ClipVerifier,
@@ -37,8 +39,10 @@ from transvisdrone.verifier import (
     box_log_sides,
     crop_windows,
     crops_to_tensor,
-    drone_probabilities,
     fuse_scores,
+    load_verifier,
+    save_verifier,
+    verify,
 )
 from transvisdrone.weights import trained_img_size
 
@@ -48,8 +52,6 @@ from ablation import DATA, DATA_CONFUSER_CLASSES, DRONE, format_false_alarms, fo
 
 POSITIVE_IOU, NEGATIVE_IOU = 0.5, 0.1
 HARVEST_CONF = 0.05
-VERIFY_FLOOR = 0.005  # detections scored below this are dropped, not verified
-VERIFY_TOP = 20  # at most this many detections per frame are verified (the rest dropped)
 
 
 def jittered(boxes: np.ndarray, rng: np.random.Generator, copies: int) -> np.ndarray:
@@ -110,23 +112,27 @@ def ranking_ap(labels: np.ndarray, scores: np.ndarray) -> float:
 
 def holdout_report(model: ClipVerifier, data: dict[str, np.ndarray], held: np.ndarray) -> None:
     """Print, for the detections of the held-out videos, the AP of ranking them by the fused score
-    at several verifier weights (0 = the detector alone) and how many non-drones reach 0.25."""
+    at several powers of the verifier's probability (0 = the detector alone) and how many
+    non-drones stay at 0.25 or above."""
     rows = np.flatnonzero(held & (data["scores"] >= 0))
     probabilities = np.concatenate([
         torch.sigmoid(model.eval()(crops_to_tensor(data["crops"][rows[i:i + 512]]),
                                    torch.from_numpy(data["log_sides"][rows[i:i + 512]]))).detach().numpy()
         for i in range(0, len(rows), 512)])
     labels, scores = data["labels"][rows], data["scores"][rows]
-    for weight in (0.0, 0.25, 0.5, 0.75, 1.0):
-        fused = fuse_scores(scores, probabilities, weight)
-        print(f"held-out detections ({int(labels.sum())} drone, {int((~labels).sum())} not): weight {weight:g}: "
+    for power in (0.0, 0.5, 1.0, 2.0, 4.0):
+        fused = fuse_scores(scores, probabilities, power)
+        print(f"held-out detections ({int(labels.sum())} drone, {int((~labels).sum())} not): power {power:g}: "
               f"AP {ranking_ap(labels, fused):.3f}, non-drones >= 0.25: {int((fused[~labels] >= 0.25).sum())}")
 
 
-def train(folder: Path, epochs: int, batch: int, cfg: VerifierConfig, holdout: int = 0, seed: int = 0) -> None:
-    """Fit the verifier on `folder/crops.npz` (class-balanced BCE, AdamW, one-cycle) -> `folder/verifier.pt`;
-    with `holdout` k > 0, on the videos whose index is not 0 mod k, reporting on the others."""
+def train(folder: Path, epochs: int, batch: int, cfg: VerifierConfig, holdout: int = 0, name: str = "verifier",
+          seed: int = 0) -> None:
+    """Fit the verifier on `folder/crops.npz` (class-balanced BCE, AdamW, one-cycle) -> `folder/NAME.safetensors`;
+    with `holdout` k > 0, on the videos whose index is not 0 mod k, reporting on the others. A verifier
+    of fewer frames than harvested sees the last ones."""
     data = dict(np.load(folder / "crops.npz"))
+    data["crops"] = data["crops"][:, -cfg.num_frames:]
     held = data["video"] % holdout == 0 if holdout else np.zeros(len(data["labels"]), bool)
     crops, sides = data["crops"][~held], torch.from_numpy(data["log_sides"][~held])
     labels = torch.from_numpy(data["labels"][~held]).float()
@@ -150,40 +156,27 @@ def train(folder: Path, epochs: int, batch: int, cfg: VerifierConfig, holdout: i
             loss.backward()
             optimizer.step()
             schedule.step()
-            total += float(loss) * len(index)
+            total += loss.item() * len(index)
         print(f"epoch {epoch + 1}: loss {total / len(labels):.4f}", flush=True)
     minutes = (time.perf_counter() - begin) / 60
     print(f"{len(labels)} crops, {minutes:.1f} minutes")
     if holdout:
         holdout_report(model, data, held)
-    torch.save({"config": cfg.to_dict(), "state": model.state_dict(), "train_minutes": minutes},
-               folder / ("verifier-holdout.pt" if holdout else "verifier.pt"))
+    save_verifier(model, folder / f"{name}{'-holdout' if holdout else ''}.safetensors",
+                  {"train_minutes": f"{minutes:.1f}", "crops": str(len(labels))})
 
 
-def load_verifier(folder: Path) -> ClipVerifier:
-    saved = torch.load(folder / "verifier.pt", weights_only=True)
-    model = ClipVerifier(VerifierConfig(**saved["config"]))
-    model.load_state_dict(saved["state"])
-    return model.eval()
+def evaluate_split(folder: Path, weights: Path, every: int, out: Path, name: str, power: float | None,
+                   verifier: str = "verifier") -> None:
+    """Score the val split with the detector alone and with the verifier in one pass.
 
-
-def verified(prediction: FramePredictions, clip: list[np.ndarray], model: ClipVerifier) -> FramePredictions:
-    """`prediction` with its top VERIFY_TOP detections above VERIFY_FLOOR rescored by the verifier."""
-    keep = np.argsort(-prediction.scores)[:VERIFY_TOP]
-    keep = keep[prediction.scores[keep] >= VERIFY_FLOOR]
-    boxes = prediction.boxes_xyxy[keep]
-    probabilities = drone_probabilities(model, clip, boxes)
-    return FramePredictions(prediction.video, prediction.frame, boxes,
-                            fuse_scores(prediction.scores[keep], probabilities, model.cfg.weight),
-                            prediction.classes[keep])
-
-
-def evaluate_split(folder: Path, weights: Path, every: int, out: Path, weight: float | None) -> None:
-    """Score the val split with the detector alone and with the verifier, one JSON row each in `out`."""
+    The verified row goes to `out/NAME.json` (the ablation table's rows), the detector's to
+    `folder/results/detector.json`, and both rows' detections to `folder/results/*.predictions.json`.
+    """
     detector = Detector.from_weights(weights)
-    model = load_verifier(folder)
-    if weight is not None:
-        model.cfg = VerifierConfig(**{**model.cfg.to_dict(), "weight": weight})
+    model = load_verifier(folder / f"{verifier}.safetensors")
+    if power is not None:
+        model.cfg = VerifierConfig(**{**model.cfg.to_dict(), "power": power})
     settings = EvalSettings(img_size=trained_img_size(weights), classes=(DRONE,))
     videos = load_split(load_dataset_spec(ROOT / DATA), "val", None)
     objects = {v.name: v for v in load_split(load_dataset_spec(ROOT / DATA_CONFUSER_CLASSES), "val", None)
@@ -200,14 +193,21 @@ def evaluate_split(folder: Path, weights: Path, every: int, out: Path, weight: f
             alone.append(FramePredictions(video.name, frame, det.boxes_xyxy, det.scores, det.classes))
             clip = [video.frame(i) for i in clip_indices(frame, model.cfg.num_frames)]
             begin = time.perf_counter()
-            checked.append(verified(alone[-1], clip, model))
+            kept = verify(model, clip, det, settings.conf)
+            checked.append(FramePredictions(video.name, frame, kept.boxes_xyxy, kept.scores, kept.classes))
             seconds["verifier"] += time.perf_counter() - begin
+    budget = {"every": every, "img_size": settings.img_size, "num_frames": detector.cfg.num_frames, "fps": None,
+              "verifier": model.cfg.to_dict(), "seconds": seconds}
+    rows = {"detector": {**budget, **score(truths, alone, objects)},
+            name: {**budget, **score(truths, checked, objects)}}
+    results = folder / "results"
+    results.mkdir(parents=True, exist_ok=True)
     out.mkdir(parents=True, exist_ok=True)
-    rows = {}
-    for name, predictions in (("detector", alone), (f"verified-w{model.cfg.weight:g}", checked)):
-        rows[name] = {"every": every, "img_size": settings.img_size, "num_frames": detector.cfg.num_frames,
-                      "fps": None, **score(truths, predictions, objects)}
-        (out / f"{name}.json").write_text(json.dumps(rows[name], indent=1))
+    (results / "detector.json").write_text(json.dumps(rows["detector"], indent=1))
+    (out / f"{name}.json").write_text(json.dumps(rows[name], indent=1))
+    fps = {v.name: float(v.fps) for v in videos if v.fps}
+    write_predictions_file(results / "detector.predictions.json", truths, alone, fps)
+    write_predictions_file(results / f"{name}.predictions.json", truths, checked, fps)
     print(format_table(rows))
     print(format_false_alarms(rows))
     print(f"seconds: detector {seconds['detector']:.0f}, verifier {seconds['verifier']:.0f}")
@@ -223,15 +223,20 @@ def main() -> None:
     h.add_argument("--copies", type=int, default=2, help="jittered copies of each labelled drone box")
     t = sub.add_parser("train")
     t.add_argument("folder", type=Path)
-    t.add_argument("--epochs", type=int, default=8)
+    t.add_argument("--epochs", type=int, default=10)
+    t.add_argument("--frames", type=int, default=5, help="frames per crop clip (at most the harvested 5)")
+    t.add_argument("--name", default="verifier", help="file name of the verifier in FOLDER (without .safetensors)")
     t.add_argument("--batch", type=int, default=128)
     t.add_argument("--holdout", type=int, default=0, help="hold out every k-th training video and report on it")
     e = sub.add_parser("evaluate")
     e.add_argument("folder", type=Path)
     e.add_argument("--weights", required=True, type=Path)
     e.add_argument("--every", type=int, default=60)
-    e.add_argument("--weight", type=float, help="verifier weight in the fused score (default: its config's)")
-    e.add_argument("--out", type=Path, help="row folder (default FOLDER/results)")
+    e.add_argument("--power", type=float, help="power of the verifier's probability in the fused score "
+                   "(default: its config's)")
+    e.add_argument("--verifier", default="verifier", help="the verifier's file name in FOLDER (without .safetensors)")
+    e.add_argument("--name", help="name of the verified row (default: the weights' folder name + -verified)")
+    e.add_argument("--out", type=Path, default=ROOT / "benchmarks/ablation/results", help="row folder")
     for p in (h, t, e):
         p.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
@@ -239,9 +244,10 @@ def main() -> None:
     if args.command == "harvest":
         harvest(args.weights, args.out, args.every, args.copies, VerifierConfig())
     elif args.command == "train":
-        train(args.folder, args.epochs, args.batch, VerifierConfig(), args.holdout)
+        train(args.folder, args.epochs, args.batch, VerifierConfig(num_frames=args.frames), args.holdout, args.name)
     else:
-        evaluate_split(args.folder, args.weights, args.every, args.out or args.folder / "results", args.weight)
+        name = args.name or f"{args.weights.parent.name}-verified"
+        evaluate_split(args.folder, args.weights, args.every, args.out, name, args.power, args.verifier)
 
 
 if __name__ == "__main__":

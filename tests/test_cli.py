@@ -61,3 +61,5 @@ def test_shipped_weights_are_the_default():
     meta = read_metadata(shipped_weights())
     assert "Svanström" in meta["trained_on"] and meta["img_size"] == "320"
     assert shipped_weights().stat().st_size <= 20 * 2**20
+    assert detector.verifier is not None and detector.verifier.cfg.num_frames == 5  # the shipped verifier
+    assert Detector.from_weights(shipped_weights()).verifier is None  # named weights run alone

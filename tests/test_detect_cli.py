@@ -170,3 +170,31 @@ def test_weights_trained_on_native_windows_run_at_each_frames_own_size(setup, tm
     assert set(inputs) == {(64, 64)}  # 64x48, padded to the stride
     detector = Detector.from_weights(native)
     assert len(detector.predict(frames[:2], img_size=None)) == 2
+
+
+def test_the_shipped_weights_run_with_the_shipped_verifier_and_other_weights_without(setup, tmp_path, monkeypatch,
+                                                                                      capsys):
+    from transvisdrone.stream import StreamingDetector
+    from transvisdrone.verifier import ClipVerifier, VerifierConfig, save_verifier
+
+    verifiers = []
+    original = StreamingDetector.__init__
+
+    def spy(self, backend, *args, **kwargs):
+        verifiers.append(kwargs["verifier"])
+        original(self, backend, *args, **kwargs)
+
+    monkeypatch.setattr(StreamingDetector, "__init__", spy)
+    assert main(["detect", str(setup[1]), "--out", str(tmp_path), "--max-frames", "2", "--no-progress"]) == 0
+    assert main(["detect", str(setup[1]), "--out", str(tmp_path), "--max-frames", "2", "--no-progress",
+                 "--no-verifier"]) == 0
+    assert detect(setup, tmp_path) == 0
+    own = tmp_path / "verifier.safetensors"
+    save_verifier(ClipVerifier(VerifierConfig(num_frames=3, width=8)), own)
+    assert detect(setup, tmp_path, "--verifier", str(own)) == 0
+    assert [type(v).__name__ for v in verifiers] == ["ClipVerifier", "NoneType", "NoneType", "ClipVerifier"]
+    assert verifiers[0].cfg.num_frames == 5 and verifiers[3].cfg.width == 8
+    assert detect(setup, tmp_path, "--verifier", str(own), "--no-verifier") == 2
+    assert "contradict" in capsys.readouterr().err
+    assert detect(setup, tmp_path, "--verifier", str(setup[0])) == 2
+    assert "not a transvisdrone verifier" in capsys.readouterr().err

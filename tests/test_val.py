@@ -191,3 +191,27 @@ def test_val_runs_weights_trained_on_native_windows_at_each_videos_own_size(
     assert set(inputs) == {(96, 128)}  # the 128x96 synthetic frames at their own size, not 64 px
     timing = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert timing["settings"]["img"] is None
+
+
+def test_evaluation_with_a_verifier_rescores_each_frame_on_its_clip(synth_yaml: Path, weights: Path,
+                                                                    tmp_path: Path) -> None:
+    from transvisdrone.verifier import ClipVerifier, VerifierConfig, save_verifier, verify
+
+    video = load_split(load_dataset_spec(synth_yaml), "val")[0]
+    frames, settings = [0, 5, 9], EvalSettings(img_size=128, conf=0.001)
+    torch.manual_seed(1)
+    verifier = ClipVerifier(VerifierConfig(num_frames=3, width=8)).eval()
+    plain = Detector.from_weights(weights)
+    alone, _ = detect_video(plain, video, frames, settings)
+    checked, _ = detect_video(Detector(plain.model, verifier=verifier), video, frames, settings)
+    for frame, before, after in zip(frames, alone, checked, strict=True):
+        expected = verify(verifier, [video.frame(i) for i in clip_indices(frame, 3)], before, settings.conf)
+        assert 0 < len(after) <= 20 and after.scores.max() <= before.scores.max()
+        np.testing.assert_allclose(after.scores, expected.scores, atol=1e-6)
+    save_verifier(verifier, tmp_path / "verifier.safetensors")
+    argv = ["val", "--weights", str(weights), "--data", str(synth_yaml), "--split", "val", "--img", "128",
+            "--every", "4", "--out", str(tmp_path / "run"), "--no-progress", "--cache-dir", str(tmp_path / "cache"),
+            "--verifier", str(tmp_path / "verifier.safetensors")]
+    assert main(argv) == 0
+    report = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert report["settings"]["verifier"] == str(tmp_path / "verifier.safetensors")

@@ -12,9 +12,11 @@ import torch
 from .config import ModelConfig
 from .data.clips import clip_indices
 from .data.letterbox import Letterbox, apply_letterbox, letterbox_params
+from .errors import ConfigError
 from .flip_augment import merge_mirrors, with_mirrors
 from .models import TransVisDrone, build_model
 from .postprocess import Detections, postprocess
+from .verifier import ClipVerifier, load_verifier, shipped_verifier, verify
 from .weights import model_from_weights, save_weights, shipped_weights
 
 if TYPE_CHECKING:
@@ -37,12 +39,21 @@ class Detector:
     Example:
         >>> det = Detector.from_config(ModelConfig.preset("n", num_frames=3))
         >>> results = det.predict(list_of_bgr_frames)   # one `Detections` per frame
+
+    Attributes:
+        verifier: A `verifier.ClipVerifier` that rescores every detection from crops of the frames
+            themselves, or None (the detector alone); it sees the last of the model's clip frames.
     """
 
-    def __init__(self, model: TransVisDrone, device: str | torch.device = "cpu") -> None:
+    def __init__(self, model: TransVisDrone, device: str | torch.device = "cpu",
+                 verifier: ClipVerifier | None = None) -> None:
         self.device = torch.device(device)
         self.model = model.to(self.device).eval()
         self.cfg: ModelConfig = model.cfg
+        if verifier is not None and verifier.cfg.num_frames > self.cfg.num_frames:
+            raise ConfigError(f"the verifier looks at clips of {verifier.cfg.num_frames} frames, more than the "
+                              f"detector's {self.cfg.num_frames}")
+        self.verifier = verifier.to(self.device).eval() if verifier is not None else None
 
     @classmethod
     def from_config(cls, cfg: ModelConfig, device: str | torch.device = "cpu") -> Detector:
@@ -50,10 +61,17 @@ class Detector:
         return cls(build_model(cfg), device)
 
     @classmethod
-    def from_weights(cls, path: str | Path | None = None, device: str | torch.device = "cpu") -> Detector:
+    def from_weights(cls, path: str | Path | None = None, device: str | torch.device = "cpu",
+                     verifier: str | Path | None = None) -> Detector:
         """Load a safetensors weights file written by this package (its config travels inside);
-        with no path, the weights shipped with the package (`weights.shipped_weights`)."""
-        return cls(model_from_weights(path or shipped_weights()), device)
+        with no path, the weights shipped with the package (`weights.shipped_weights`) and the
+        verifier trained on their detections (`verifier.shipped_verifier`). `verifier` names a
+        verifier file (`verifier.save_verifier`); set the `verifier` attribute to None to run the
+        detector alone."""
+        if path is None and verifier is None:
+            verifier = shipped_verifier()
+        checker = load_verifier(verifier) if verifier is not None else None
+        return cls(model_from_weights(path or shipped_weights()), device, checker)
 
     def save(self, path: str | Path) -> None:
         """Write the weights and config to a safetensors file."""
@@ -71,7 +89,8 @@ class Detector:
             frames: Consecutive frames, each (H, W, 3) BGR uint8 as OpenCV reads them, or (H, W) grey.
             img_size: Longer side of the network input, in pixels; None runs the frames at their own
                 size (for weights trained on native windows: `weights.default_img_size`).
-            conf: Score threshold; iou: NMS IoU threshold; max_detections: kept per frame.
+            conf: Score threshold (of the fused score with a `verifier`); iou: NMS IoU threshold;
+                max_detections: kept per frame.
             batch_size: Frames per backbone batch and clips per temporal batch.
             classes: Report only these classes, by name (`["drone"]`) or index (None: all).
             augment: Horizontal-flip test-time augmentation (`flip_augment`; twice the compute).
@@ -96,6 +115,9 @@ class Detector:
                 raw = merge_mirrors(raw)
             results += postprocess(raw, self.model.head.anchors, self.cfg.strides, [box] * len(ends), conf, iou,
                                    max_detections, indices)
+        if self.verifier is not None:
+            results = [verify(self.verifier, [frames[i] for i in clip_indices(f, t)], det, conf)
+                       for f, det in enumerate(results)]
         return results
 
     def stream(self, source: str | int | Path | Iterable[np.ndarray], img_size: int | None = 640, conf: float = 0.25,
@@ -121,7 +143,7 @@ class Detector:
         engine = StreamingDetector.from_model(self.model, cache_layers=cache_layers, img_size=img_size,
                                               conf=tracker.low if tracker else conf, iou=iou,
                                               max_detections=max_detections, classes=self.cfg.class_indices(classes),
-                                              augment=augment)
+                                              augment=augment, verifier=self.verifier)
         with open_source(source) as frames:
             yield from stream_frames(engine, frames, tracker)
 

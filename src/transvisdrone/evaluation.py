@@ -3,7 +3,8 @@
 Frames are read in order. Each frame's backbone + neck features are computed once, kept only
 while a pending clip still needs them, and reused by every clip they appear in; the temporal
 blocks, head and NMS run for the scored frames only. Frame f is scored on
-`clip_indices(f, T, 1)`, the clip training and `Detector.predict` use.
+`clip_indices(f, T, 1)`, the clip training and `Detector.predict` use. A detector with a
+`verifier` rescores each scored frame's detections from crops of that clip's frames, as read.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from .errors import DataError
 from .flip_augment import merge_mirrors, with_mirrors
 from .metrics_frames import FramePredictions, FrameTruth
 from .postprocess import Detections, postprocess
+from .verifier import verify
 
 __all__ = ["EvalResult", "EvalSettings", "detect_video", "evaluate_videos", "scored_frames"]
 
@@ -36,7 +38,8 @@ class EvalSettings:
         img_size: Longer side of the network input, in pixels; None runs each video at its own
             resolution (padded to the stride, never resized), for weights trained with
             `DataConfig.native_windows`.
-        conf: Score threshold before NMS (low, so the PR curve reaches high recall).
+        conf: Score threshold before NMS (low, so the PR curve reaches high recall); with a
+            verifier, of the fused score.
         iou: NMS IoU threshold.
         batch_size: Frames per backbone batch and clips per temporal batch.
         max_detections: Detections kept per frame.
@@ -101,11 +104,12 @@ def _read(video: Video, index: int) -> np.ndarray:
 
 
 def _run_clips(detector: Detector, store: dict[int, list[torch.Tensor]], clips: list[list[int]],
-               box: Letterbox, settings: EvalSettings) -> list[Detections]:
-    """Temporal blocks, head and NMS for B clips whose frames' features are in `store`.
+               box: Letterbox, settings: EvalSettings, images: dict[int, np.ndarray]) -> list[Detections]:
+    """Temporal blocks, head, NMS (and the verifier) for B clips whose frames' features are in `store`.
 
     `store` maps a frame index to its per-level features Tensor[V, C_l, H_l, W_l] of V views (the
-    frame; with `settings.augment` also its mirror image).
+    frame; with `settings.augment` also its mirror image); `images` to the frame itself (kept for
+    a detector with a verifier only).
     """
     model, t = detector.model, detector.cfg.num_frames
     levels = len(next(iter(store.values())))
@@ -116,8 +120,13 @@ def _run_clips(detector: Detector, store: dict[int, list[torch.Tensor]], clips: 
     raw = model.head(last)
     if settings.augment:
         raw = merge_mirrors(raw)
-    return postprocess(raw, model.head.anchors, detector.cfg.strides, [box] * len(clips), settings.conf,
-                       settings.iou, settings.max_detections, settings.classes)
+    verifier = detector.verifier
+    results = postprocess(raw, model.head.anchors, detector.cfg.strides, [box] * len(clips), settings.conf,
+                          settings.iou, settings.max_detections, settings.classes)
+    if verifier is None:
+        return results
+    return [verify(verifier, [images[i] for i in clip], det, settings.conf) for clip, det in zip(clips, results,
+                                                                                                strict=True)]
 
 
 @torch.inference_mode()
@@ -140,11 +149,15 @@ def detect_video(detector: Detector, video: Video, frames: Sequence[int],
     needed = sorted({i for clip in clips for i in clip})
     box = letterbox_params(video.frame_size, settings.img_size, max(detector.cfg.strides), square=False)
     store: dict[int, list[torch.Tensor]] = {}
+    images: dict[int, np.ndarray] = {}
     results: list[Detections] = []
     ready = 0  # clips[:ready] have every frame's features
     for start in range(0, len(needed), settings.batch_size):
         chunk = needed[start:start + settings.batch_size]
-        batch = torch.stack([frame_to_tensor(_read(video, i), box) for i in chunk]).to(detector.device)
+        read = {i: _read(video, i) for i in chunk}
+        if detector.verifier is not None:
+            images.update(read)
+        batch = torch.stack([frame_to_tensor(read[i], box) for i in chunk]).to(detector.device)
         if settings.augment:
             batch = with_mirrors(batch)
         views = [x.view(-1, len(chunk), *x.shape[1:]).transpose(0, 1) for x in detector.model.extract(batch)]
@@ -155,12 +168,13 @@ def detect_video(detector: Detector, video: Video, frames: Sequence[int],
         final = start + settings.batch_size >= len(needed)
         while ready - len(results) >= settings.batch_size or (final and ready > len(results)):
             batch_clips = clips[len(results):min(ready, len(results) + settings.batch_size)]
-            results += _run_clips(detector, store, batch_clips, box, settings)
+            results += _run_clips(detector, store, batch_clips, box, settings, images)
             if on_scored is not None:
                 on_scored(len(batch_clips))
         if len(results) < len(clips):  # drop features no pending clip needs
             for i in [i for i in store if i < clips[len(results)][0]]:
                 del store[i]
+                images.pop(i, None)
     return results, len(needed)
 
 

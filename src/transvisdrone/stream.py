@@ -3,12 +3,14 @@ features of the last T frames, and the head for the newest frame only (DESIGN.md
 
 Several streams (cameras) are batched: `update` takes one new frame per stream and runs them in
 one forward. The start of a stream repeats its first frame, as `causal_clip` does, so frame f is
-scored on the same clip as in training and evaluation.
+scored on the same clip as in training and evaluation. With a `verifier.ClipVerifier`, each
+stream's last T frames are kept and every detection is rescored from crops of them.
 """
 
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Collection, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -24,6 +26,7 @@ from .flip_augment import merge_mirrors, with_mirrors
 from .models import TransVisDrone
 from .postprocess import Detections, postprocess
 from .stream_cache import ExactLevelCache, LayerLevelCache
+from .verifier import ClipVerifier, verify
 
 if TYPE_CHECKING:
     from .sources import SourceFrame
@@ -101,21 +104,28 @@ class StreamingDetector:
         num_streams: Streams stepped together by `update`.
         img_size: Longer side of the network input in pixels (fixed by exported backends); None
             runs each stream at its frames' own size (weights trained on native windows).
-        conf: Score threshold; iou: NMS IoU threshold; max_detections: kept per frame.
+        conf: Score threshold (of the fused score with a verifier); iou: NMS IoU threshold;
+            max_detections: kept per frame.
         classes: Report only these class indices (None: all).
         square: Letterbox to img_size x img_size; default only for several streams (they are
             batched, so their inputs must agree) and for fixed-size backends.
         profile: Accumulate seconds per stage in `timings` (synchronising the device).
         augment: Horizontal-flip test-time augmentation (`flip_augment`): the mirror images run as
             streams of their own, at twice the compute. PyTorch backend only.
+        verifier: Rescore every detection from crops of the stream's last frames (`verifier.verify`).
     """
 
     def __init__(self, backend: StreamBackend, num_streams: int = 1, img_size: int | None = 640, conf: float = 0.25,
                  iou: float = 0.45, max_detections: int = 300, square: bool | None = None,
-                 profile: bool = False, classes: Collection[int] | None = None, augment: bool = False) -> None:
+                 profile: bool = False, classes: Collection[int] | None = None, augment: bool = False,
+                 verifier: ClipVerifier | None = None) -> None:
         if augment and not isinstance(backend, TorchStreamBackend):
             raise ConfigError("augment (flip test-time augmentation) runs on the PyTorch backend only")
+        if verifier is not None and verifier.cfg.num_frames > backend.num_frames:
+            raise ConfigError(f"the verifier looks at clips of {verifier.cfg.num_frames} frames, more than the "
+                              f"detector's {backend.num_frames}")
         self.backend = backend
+        self.verifier = verifier
         self.augment = augment
         self.num_streams = num_streams
         if backend.input_size is not None:
@@ -124,7 +134,7 @@ class StreamingDetector:
         self.square = num_streams > 1 if square is None else square
         self.conf, self.iou, self.max_detections, self.classes = conf, iou, max_detections, classes
         self.profile = profile
-        self.timings = dict.fromkeys(STAGES, 0.0)
+        self.timings = dict.fromkeys(STAGES if verifier is None else (*STAGES, "verify"), 0.0)
         self.reset()
 
     @classmethod
@@ -139,8 +149,10 @@ class StreamingDetector:
             self.backend.reset()
             self._boxes: list[Letterbox | None] = [None] * self.num_streams
             self._fresh = [True] * self.num_streams
+            self._recent = [deque(maxlen=self.backend.num_frames) for _ in range(self.num_streams)]
         else:
             self._boxes[stream], self._fresh[stream] = None, True
+            self._recent[stream].clear()
 
     @contextmanager
     def _stage(self, name: str) -> Iterator[None]:
@@ -189,8 +201,15 @@ class StreamingDetector:
             if self.augment:
                 raw = merge_mirrors(raw)
         with self._stage("nms"):
-            return postprocess(raw, self.backend.anchors, self.backend.strides, boxes, self.conf, self.iou,
-                               self.max_detections, self.classes)
+            results = postprocess(raw, self.backend.anchors, self.backend.strides, boxes, self.conf, self.iou,
+                                  self.max_detections, self.classes)
+        if self.verifier is None:
+            return results
+        with self._stage("verify"):
+            for recent, frame in zip(self._recent, frames, strict=True):
+                recent.append(frame)
+            return [verify(self.verifier, list(recent), det, self.conf)
+                    for recent, det in zip(self._recent, results, strict=True)]
 
     def __call__(self, frame: np.ndarray) -> Detections:
         """The next frame of a single-stream engine -> its `Detections`."""

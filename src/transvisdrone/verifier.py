@@ -4,21 +4,39 @@ The detector sees a frame shrunk to its input size (a 640x512 visible frame at 3
 so a distant drone and a bird are a few pixels alike. The verifier looks again at each detection
 in the frames' own pixels: the same square window around the box, cut from the T frames of the
 clip that ends at the scored frame, resized to `size` x `size`, and scores how drone-like it is.
-The detection's score becomes `score ** (1 - weight) * p ** weight` (`fuse_scores`).
+The detection's score becomes `score * p ** power` (`fuse_scores`): the verifier can lower a
+score, never raise it, so it removes false alarms without adding any above a threshold.
 
 Crops: a square of side `max(context * longer box side, min_side)` source pixels centred on the
 box (pixels past the border are black), resized with bilinear filtering (`cv2.warpAffine`).
+`verify` rescores the `top` best detections of a frame and drops the rest.
+
+Weights: a safetensors file whose metadata holds `format: transvisdrone-verifier` and the
+`VerifierConfig` as JSON (`save_verifier`, `load_verifier`).
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
 
 import cv2
 import numpy as np
 import torch
+from safetensors import SafetensorError, safe_open
+from safetensors.torch import load_file, save_file
 from torch import nn
+
+from .errors import WeightsError
+from .postprocess import Detections
+from .weights import atomic_write
+
+FORMAT_NAME = "transvisdrone-verifier"
+FORMAT_VERSION = "1"
+#: The verifier shipped beside the default weights (`weights.SHIPPED_WEIGHTS`), trained on their detections.
+SHIPPED_VERIFIER = Path(__file__).parent / "assets" / "transvisdrone-n-t5-svanstrom-verifier.safetensors"
 
 
 @dataclass(frozen=True)
@@ -31,7 +49,7 @@ class VerifierConfig:
         context: Crop side as a multiple of the box's longer side.
         min_side: Smallest crop side, in source pixels.
         width: Channels of the first convolution (doubled twice).
-        weight: Weight of the verifier's probability in the fused score, in [0, 1].
+        power: Exponent of the verifier's probability in the fused score, >= 0.
     """
 
     num_frames: int = 5
@@ -39,7 +57,7 @@ class VerifierConfig:
     context: float = 2.0
     min_side: float = 24.0
     width: int = 32
-    weight: float = 0.5
+    power: float = 1.0
 
     def to_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -117,8 +135,75 @@ def drone_probabilities(model: ClipVerifier, frames: Sequence[np.ndarray], boxes
     return torch.sigmoid(model.eval()(crops, sides)).float().cpu().numpy()
 
 
-def fuse_scores(scores: np.ndarray, probabilities: np.ndarray, weight: float) -> np.ndarray:
-    """Array[N] float32: `scores ** (1 - weight) * probabilities ** weight` (a weighted geometric mean)."""
-    if not 0.0 <= weight <= 1.0:
-        raise ValueError(f"weight must be in [0, 1], got {weight}")
-    return (np.power(scores, 1.0 - weight) * np.power(probabilities, weight)).astype(np.float32)
+def fuse_scores(scores: np.ndarray, probabilities: np.ndarray, power: float) -> np.ndarray:
+    """Array[N] float32: `scores * probabilities ** power` (never above `scores`)."""
+    if power < 0:
+        raise ValueError(f"power must be >= 0, got {power}")
+    return (scores * np.power(probabilities, power)).astype(np.float32)
+
+
+def verify(model: ClipVerifier, frames: Sequence[np.ndarray], detections: Detections, conf: float,
+           top: int = 20) -> Detections:
+    """Rescore the detections of a clip's last frame with the verifier.
+
+    Args:
+        model: The verifier.
+        frames: The clip's frames, oldest first, at the resolution of the detections' boxes.
+        detections: The detector's detections of the last frame (those under `conf` are dropped).
+        conf: Keep fused scores of at least this.
+        top: Rescore this many detections with the best detector scores; the rest are dropped.
+
+    Returns:
+        `Detections` with fused scores >= conf, best first.
+    """
+    best = np.argsort(-detections.scores, kind="stable")[:top]
+    best = best[detections.scores[best] >= conf]
+    fused = fuse_scores(detections.scores[best], drone_probabilities(model, frames, detections.boxes_xyxy[best]),
+                        model.cfg.power)
+    order = np.argsort(-fused, kind="stable")
+    order = order[fused[order] >= conf]
+    return Detections(detections.boxes_xyxy[best][order], fused[order], detections.classes[best][order])
+
+
+def save_verifier(model: ClipVerifier, path: str | Path, metadata: dict[str, str] | None = None) -> None:
+    """Write the verifier's tensors (fp32) and config to a safetensors file, atomically."""
+    tensors = {k: v.detach().float().contiguous().cpu() if v.is_floating_point() else v.detach().contiguous().cpu()
+               for k, v in model.state_dict().items()}
+    meta = {"format": FORMAT_NAME, "format_version": FORMAT_VERSION,
+            "verifier_config": json.dumps(model.cfg.to_dict()), **(metadata or {})}
+    atomic_write(path, lambda tmp: save_file(tensors, tmp, metadata=meta))
+
+
+def load_verifier(path: str | Path, map_location: str | torch.device = "cpu") -> ClipVerifier:
+    """Rebuild a verifier from a file written by `save_verifier` (eval mode).
+
+    Raises:
+        WeightsError: Missing file, not a verifier file, or tensors that do not match its config.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise WeightsError(f"{path}: verifier file not found")
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            meta = f.metadata() or {}
+        state = load_file(str(path), device=str(map_location))
+    except (SafetensorError, OSError, ValueError) as err:
+        raise WeightsError(f"{path}: not a readable safetensors file: {err}") from None
+    if meta.get("format") != FORMAT_NAME:
+        raise WeightsError(f"{path}: a safetensors file, but not a transvisdrone verifier "
+                           f"(format {meta.get('format')!r}; detector weights go to --weights)")
+    try:
+        known = {f.name for f in fields(VerifierConfig)}
+        cfg = VerifierConfig(**{k: v for k, v in json.loads(meta["verifier_config"]).items() if k in known})
+        model = ClipVerifier(cfg)
+        model.load_state_dict(state)
+    except (KeyError, TypeError, ValueError, RuntimeError) as err:
+        raise WeightsError(f"{path}: verifier tensors do not match its config: {err}") from None
+    return model.to(map_location).eval()
+
+
+def shipped_verifier() -> Path:
+    """Path of the verifier shipped beside the default weights."""
+    if not SHIPPED_VERIFIER.is_file():
+        raise WeightsError(f"{SHIPPED_VERIFIER}: the shipped verifier is missing from this install; pass a file")
+    return SHIPPED_VERIFIER

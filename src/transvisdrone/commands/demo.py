@@ -9,6 +9,8 @@ import json
 import time
 from pathlib import Path
 
+from .verifier_args import add_verifier_arguments, verifier_path
+
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(name, help="run the shipped detector on a generated clip (or --source VIDEO)")
@@ -22,6 +24,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--frames", type=int, default=90, help="length of the generated clip (default 90)")
     p.add_argument("--seed", type=int, default=2026, help="seed of the generated clip")
     p.add_argument("--device", default="cpu")
+    add_verifier_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -42,8 +45,10 @@ def run(args: argparse.Namespace) -> int:
 
     # The real-video weights do not know the generated clip's rendered drones (out of their domain),
     # so the generated clip runs the weights trained on such clips.
+    # The shipped verifier was trained on the real-video weights' detections, so it goes with them only.
     weights = args.weights or (synthetic_demo_weights() if args.source is None else shipped_weights())
-    detector = Detector.from_weights(weights, args.device)
+    verifier = verifier_path(args, shipped_default=args.weights is None and args.source is not None)
+    detector = Detector.from_weights(weights, args.device, verifier)
     img = args.img or default_img_size(weights)
     truth_boxes = None
     if args.source is None:
@@ -66,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
         video.close()
         writer.close()
     elapsed = time.perf_counter() - start
-    summary = {"weights": str(weights), "source": args.source or "generated clip", "frames": count,
+    summary = {"weights": str(weights), "verifier": verifier and str(verifier),
+               "source": args.source or "generated clip", "frames": count,
                "fps": round(count / max(elapsed, 1e-9), 2), "img_size": img, "conf": args.conf,
                "detections": sum(len(p.scores) for p in predictions), "video": str(video.path)}
     if truth_boxes is not None:
@@ -76,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
                         "targets": metrics.targets})
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     size = f"{img} px" if img else "each frame's own resolution"
-    print(f"TransVisDrone-{detector.cfg.scale} T={detector.cfg.num_frames} ({weights}) streaming at {size} on "
+    checked = f", verified by {verifier}," if verifier else ""
+    print(f"TransVisDrone-{detector.cfg.scale} T={detector.cfg.num_frames} ({weights}{checked}) streaming at {size} on "
           f"{detector.device}: {count} frames, {summary['fps']} frames/s, {summary['detections']} detections")
     if truth_boxes is not None:
         print(f"scored against the clip's {summary['targets']} known drone boxes (conf >= {args.conf}): AP50 "

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..outputs import FORMATS
+from .verifier_args import add_verifier_arguments, verifier_path
 
 if TYPE_CHECKING:
     from ..stream import StreamingDetector
@@ -40,6 +41,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--augment", action="store_true",
                    help="horizontal-flip test-time augmentation (each frame and its mirror; twice the compute; "
                         "--backend torch)")
+    add_verifier_arguments(p)
     p.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -56,18 +58,22 @@ def _engine(args: argparse.Namespace, conf: float) -> tuple[StreamingDetector, l
             raise ConfigError("--backend onnxruntime needs --weights: an export's .onnx.json or its folder")
         if args.augment:
             raise ConfigError("--augment runs on --backend torch only")
+        from ..verifier import load_verifier
+
         backend = OnnxStreamBackend(args.weights, args.device)
         cfg, img = backend.cfg, args.img or 640  # an export's fixed input size overrides it
+        path = verifier_path(args, shipped_default=False)
+        verifier = load_verifier(path, args.device) if path is not None else None
     else:
         from ..api import Detector
         from ..weights import default_img_size, weights_or_shipped
 
         weights = weights_or_shipped(args.weights)
-        detector = Detector.from_weights(weights, args.device)
+        detector = Detector.from_weights(weights, args.device, verifier_path(args, args.weights is None))
         backend, cfg = TorchStreamBackend(detector.model, cache_layers=args.cache_layers), detector.cfg
-        img = args.img or default_img_size(weights)
+        img, verifier = args.img or default_img_size(weights), detector.verifier
     engine = StreamingDetector(backend, img_size=img, conf=conf, iou=args.iou, classes=cfg.class_indices(args.classes),
-                               augment=args.augment)
+                               augment=args.augment, verifier=verifier)
     return engine, cfg.names
 
 

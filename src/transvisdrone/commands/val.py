@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 from ..data.config import default_cache_dir
 from ..errors import ConfigError, DataError
 from ..metrics_frames import FramePredictions, FrameTruth
+from .verifier_args import add_verifier_arguments, verifier_path
 
 if TYPE_CHECKING:
     from ..metrics import Metrics
@@ -35,6 +36,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--batch", type=int, default=8, help="frames per backbone batch (default 8)")
     p.add_argument("--augment", action="store_true",
                    help="horizontal-flip test-time augmentation (each frame and its mirror; twice the compute)")
+    add_verifier_arguments(p)
     p.add_argument("--device", default="cpu", help="torch device (default cpu)")
     p.add_argument("--cache-dir", default=default_cache_dir(), help="decoded-frame cache folder")
     p.add_argument("--cache-max-side", type=int, help="decode frames shrunk to this longer side, as training's "
@@ -116,6 +118,7 @@ def _evaluate(args: argparse.Namespace
 
     if args.data is None:
         raise ConfigError("val needs --data (or --predictions FILE to re-score)")
+    verifier = verifier_path(args, shipped_default=args.weights is None)
     args.weights = weights_or_shipped(args.weights)
     args.img = args.img or default_img_size(args.weights)
     if args.every < 1 or args.batch < 1 or (args.img is not None and args.img < 32):
@@ -124,7 +127,7 @@ def _evaluate(args: argparse.Namespace
     spec = load_dataset_spec(args.data)
     if args.split not in spec.splits:
         raise ConfigError(f"{args.data}: no split {args.split!r}; it has {', '.join(spec.splits) or 'none'}")
-    detector = Detector.from_weights(args.weights, args.device)
+    detector = Detector.from_weights(args.weights, args.device, verifier)
     videos = load_split(spec, args.split, args.cache_dir, cache_max_side=args.cache_max_side)
     settings = EvalSettings(img_size=args.img, conf=args.conf, iou=args.iou, batch_size=args.batch,
                             classes=detector.cfg.class_indices(args.classes), augment=args.augment)
@@ -133,7 +136,8 @@ def _evaluate(args: argparse.Namespace
     timing = {"fps": result.scored_per_second, "fps_processed": result.processed_per_second,
               "seconds": result.seconds, "frames_processed": result.frames_processed,
               "unlabelled_skipped": result.unlabelled_skipped, "videos": len(videos),
-              "settings": {"weights": str(args.weights), "data": str(args.data), "split": args.split,
+              "settings": {"weights": str(args.weights), "verifier": verifier and str(verifier),
+                           "data": str(args.data), "split": args.split,
                            "every": args.every, "img": args.img, "conf": args.conf, "iou": args.iou,
                            "augment": args.augment, "num_frames": detector.cfg.num_frames,
                            "device": str(detector.device)}}
