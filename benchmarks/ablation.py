@@ -54,6 +54,7 @@ from transvisdrone.evaluation import EvalSettings, evaluate_videos, scored_frame
 from transvisdrone.metrics import Curves, evaluate
 from transvisdrone.metrics_frames import FramePredictions, FrameTruth
 from transvisdrone.stream import StreamingDetector
+from transvisdrone.verifier import ClipVerifier
 from transvisdrone.weights import read_metadata, trained_img_size
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -158,9 +159,12 @@ def score(truths: list[FrameTruth], predictions: list[FramePredictions],
             "targets_by_size": metrics.targets_by_size}
 
 
-def stream_fps(detector: Detector, frames: list[np.ndarray], img_size: int | None, augment: bool = False) -> float:
-    """Frames per second of the streaming engine on `frames` (batch 1, after 10 warm-up frames)."""
-    engine = StreamingDetector.from_model(detector.model, img_size=img_size, conf=0.25, augment=augment)
+def stream_fps(detector: Detector, frames: list[np.ndarray], img_size: int | None, augment: bool = False,
+               verifier: ClipVerifier | None = None) -> float:
+    """Frames per second of the streaming engine on `frames` (batch 1, after 10 warm-up frames), with
+    `verifier` rescoring its detections."""
+    engine = StreamingDetector.from_model(detector.model, img_size=img_size, conf=0.25, augment=augment,
+                                          verifier=verifier)
     for frame in frames[:10]:
         engine(frame)
     begin = time.perf_counter()

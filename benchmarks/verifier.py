@@ -1,8 +1,9 @@
 """The detection verifier (`transvisdrone.verifier`) on the real Svanström videos.
 
     python benchmarks/verifier.py harvest --weights runs/ablation/soup-r123/best.safetensors --out runs/verifier
-    python benchmarks/verifier.py train runs/verifier
+    python benchmarks/verifier.py train runs/verifier        # --frames 1: the single-frame ablation
     python benchmarks/verifier.py evaluate runs/verifier --weights runs/ablation/soup-r123/best.safetensors
+    python benchmarks/verifier.py fps runs/verifier --weights runs/ablation/soup-r123/best.safetensors
 
 `harvest` runs the detector on every `--every`-th frame of the train split, decoded from the source
 files, and keeps a crop clip (the T frames at the video's own resolution) of each detection that is
@@ -10,7 +11,8 @@ clearly a drone (IoU >= 0.5 with a labelled box) or clearly not (IoU < 0.1), and
 drone box, shifted and resized at random as a detector's box would be. `train` fits the verifier
 on them; `evaluate` scores the validation split as `benchmarks/ablation.py evaluate` does, the
 detector alone and the detector with the verifier in the same pass (the verified row among the
-ablation table's rows, `benchmarks/ablation/results/NAME.json`).
+ablation table's rows, `benchmarks/ablation/results/NAME.json`); `fps` adds the single-stream
+frame rate with and without the verifier, measured one after the other (on an idle machine).
 """
 
 from __future__ import annotations
@@ -48,7 +50,16 @@ from transvisdrone.weights import trained_img_size
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from ablation import DATA, DATA_CONFUSER_CLASSES, DRONE, format_false_alarms, format_table, is_confuser, score  # noqa: E402
+from ablation import (  # noqa: E402
+    DATA,
+    DATA_CONFUSER_CLASSES,
+    DRONE,
+    format_false_alarms,
+    format_table,
+    is_confuser,
+    score,
+    stream_fps,
+)
 
 POSITIVE_IOU, NEGATIVE_IOU = 0.5, 0.1
 HARVEST_CONF = 0.05
@@ -213,6 +224,23 @@ def evaluate_split(folder: Path, weights: Path, every: int, out: Path, name: str
     print(f"seconds: detector {seconds['detector']:.0f}, verifier {seconds['verifier']:.0f}")
 
 
+def measure_fps(folder: Path, weights: Path, out: Path, name: str, verifier: str = "verifier") -> None:
+    """Single-stream FPS on the first 110 frames of the first visible drone val video at its own
+    resolution (the verifier crops the source frames), without and with the verifier, one after the
+    other; written into the verified row `out/NAME.json`."""
+    video = next(v for v in load_split(load_dataset_spec(ROOT / DATA), "val", None)
+                 if Path(v.name).name.upper().startswith("V_DRONE"))
+    frames = [video.frame(i) for i in range(min(110, video.num_frames))]
+    detector, model = Detector.from_weights(weights), load_verifier(folder / f"{verifier}.safetensors")
+    alone = stream_fps(detector, frames, trained_img_size(weights))
+    checked = stream_fps(detector, frames, trained_img_size(weights), verifier=model)
+    row = json.loads((out / f"{name}.json").read_text())
+    row.update({"fps": checked, "fps_detector_alone": alone, "fps_video": video.name})
+    (out / f"{name}.json").write_text(json.dumps(row, indent=1))
+    print(f"{video.name} ({frames[0].shape[1]}x{frames[0].shape[0]}): detector alone {alone:.1f} frames/s, "
+          f"with the verifier {checked:.1f} ({checked / alone:.2f} of it)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -237,17 +265,27 @@ def main() -> None:
     e.add_argument("--verifier", default="verifier", help="the verifier's file name in FOLDER (without .safetensors)")
     e.add_argument("--name", help="name of the verified row (default: the weights' folder name + -verified)")
     e.add_argument("--out", type=Path, default=ROOT / "benchmarks/ablation/results", help="row folder")
+    f = sub.add_parser("fps")
+    f.add_argument("folder", type=Path)
+    f.add_argument("--weights", required=True, type=Path)
+    f.add_argument("--verifier", default="verifier", help="the verifier's file name in FOLDER (without .safetensors)")
+    f.add_argument("--name", help="the verified row (default: the weights' folder name + -verified)")
+    f.add_argument("--out", type=Path, default=ROOT / "benchmarks/ablation/results", help="row folder")
     for p in (h, t, e):
         p.add_argument("--threads", type=int, default=2)
+    f.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     if args.command == "harvest":
         harvest(args.weights, args.out, args.every, args.copies, VerifierConfig())
     elif args.command == "train":
         train(args.folder, args.epochs, args.batch, VerifierConfig(num_frames=args.frames), args.holdout, args.name)
-    else:
+    elif args.command == "evaluate":
         name = args.name or f"{args.weights.parent.name}-verified"
         evaluate_split(args.folder, args.weights, args.every, args.out, name, args.power, args.verifier)
+    else:
+        measure_fps(args.folder, args.weights, args.out, args.name or f"{args.weights.parent.name}-verified",
+                    args.verifier)
 
 
 if __name__ == "__main__":

@@ -215,3 +215,17 @@ def test_evaluation_with_a_verifier_rescores_each_frame_on_its_clip(synth_yaml: 
     assert main(argv) == 0
     report = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert report["settings"]["verifier"] == str(tmp_path / "verifier.safetensors")
+
+
+def test_the_verifier_crops_frames_of_a_shrunk_cache_at_the_source_size(synth_yaml: Path, weights: Path,
+                                                                         tmp_path: Path, monkeypatch) -> None:
+    import transvisdrone.evaluation as evaluation
+    from transvisdrone.verifier import ClipVerifier, VerifierConfig
+
+    video = load_split(load_dataset_spec(synth_yaml), "val", str(tmp_path / "cache"), cache_max_side=64)[0]
+    assert video.frame(0).shape[:2] == (48, 64) and video.frame_size == (96, 128)
+    seen = []
+    monkeypatch.setattr(evaluation, "verify", lambda model, frames, det, conf: seen.append(frames) or det)
+    detector = Detector(Detector.from_weights(weights).model, verifier=ClipVerifier(VerifierConfig(num_frames=3)))
+    detect_video(detector, video, [0, 6], EvalSettings(img_size=128))
+    assert len(seen) == 2 and all(f.shape[:2] == (96, 128) for frames in seen for f in frames)

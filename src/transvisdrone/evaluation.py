@@ -4,7 +4,8 @@ Frames are read in order. Each frame's backbone + neck features are computed onc
 while a pending clip still needs them, and reused by every clip they appear in; the temporal
 blocks, head and NMS run for the scored frames only. Frame f is scored on
 `clip_indices(f, T, 1)`, the clip training and `Detector.predict` use. A detector with a
-`verifier` rescores each scored frame's detections from crops of that clip's frames, as read.
+`verifier` rescores each scored frame's detections from crops of that clip's frames (frames of a
+shrunk cache resized back to the source size first, so they keep only the cache's detail).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import torch
 from tqdm import tqdm
@@ -103,6 +105,12 @@ def _read(video: Video, index: int) -> np.ndarray:
     return frame
 
 
+def _at_source_size(frame: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """A frame from a shrunk cache resized back to the video's (height, width), so that boxes in
+    source pixels crop the right place for the verifier (with the detail the cache kept)."""
+    return frame if frame.shape[:2] == size else cv2.resize(frame, (size[1], size[0]), interpolation=cv2.INTER_LINEAR)
+
+
 def _run_clips(detector: Detector, store: dict[int, list[torch.Tensor]], clips: list[list[int]],
                box: Letterbox, settings: EvalSettings, images: dict[int, np.ndarray]) -> list[Detections]:
     """Temporal blocks, head, NMS (and the verifier) for B clips whose frames' features are in `store`.
@@ -156,7 +164,7 @@ def detect_video(detector: Detector, video: Video, frames: Sequence[int],
         chunk = needed[start:start + settings.batch_size]
         read = {i: _read(video, i) for i in chunk}
         if detector.verifier is not None:
-            images.update(read)
+            images.update({i: _at_source_size(frame, video.frame_size) for i, frame in read.items()})
         batch = torch.stack([frame_to_tensor(read[i], box) for i in chunk]).to(detector.device)
         if settings.augment:
             batch = with_mirrors(batch)
