@@ -20,6 +20,7 @@ COMMANDS: dict[str, str] = {
     "synth": "synth",
     "data": "data",
     "val": "val",
+    "verifier": "verifier",
     "detect": "detect",
     "export": "export",
     "benchmark": "benchmark",

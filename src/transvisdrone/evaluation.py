@@ -14,7 +14,6 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 import torch
 from tqdm import tqdm
@@ -27,7 +26,7 @@ from .errors import DataError
 from .flip_augment import merge_mirrors, with_mirrors
 from .metrics_frames import FramePredictions, FrameTruth
 from .postprocess import Detections, postprocess
-from .verifier import verify
+from .verifier import at_source_size, verify
 
 __all__ = ["EvalResult", "EvalSettings", "detect_video", "evaluate_videos", "scored_frames"]
 
@@ -105,12 +104,6 @@ def _read(video: Video, index: int) -> np.ndarray:
     return frame
 
 
-def _at_source_size(frame: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """A frame from a shrunk cache resized back to the video's (height, width), so that boxes in
-    source pixels crop the right place for the verifier (with the detail the cache kept)."""
-    return frame if frame.shape[:2] == size else cv2.resize(frame, (size[1], size[0]), interpolation=cv2.INTER_LINEAR)
-
-
 def _run_clips(detector: Detector, store: dict[int, list[torch.Tensor]], clips: list[list[int]],
                box: Letterbox, settings: EvalSettings, images: dict[int, np.ndarray]) -> list[Detections]:
     """Temporal blocks, head, NMS (and the verifier) for B clips whose frames' features are in `store`.
@@ -164,7 +157,7 @@ def detect_video(detector: Detector, video: Video, frames: Sequence[int],
         chunk = needed[start:start + settings.batch_size]
         read = {i: _read(video, i) for i in chunk}
         if detector.verifier is not None:
-            images.update({i: _at_source_size(frame, video.frame_size) for i, frame in read.items()})
+            images.update({i: at_source_size(frame, video.frame_size) for i, frame in read.items()})
         batch = torch.stack([frame_to_tensor(read[i], box) for i in chunk]).to(detector.device)
         if settings.augment:
             batch = with_mirrors(batch)

@@ -90,6 +90,14 @@ def crop_windows(frames: Sequence[np.ndarray], boxes_xyxy: np.ndarray, cfg: Veri
     return out
 
 
+def at_source_size(frame: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """`frame` resized to (height, width) `size` if it is not that size (a frame of a shrunk cache,
+    so that boxes in source pixels crop the right place, with the detail the cache kept)."""
+    if frame.shape[:2] == tuple(size):
+        return frame
+    return cv2.resize(frame, (size[1], size[0]), interpolation=cv2.INTER_LINEAR)
+
+
 def box_log_sides(boxes_xyxy: np.ndarray) -> np.ndarray:
     """Array[N] float32: log2 of each box's longer side in source pixels (the verifier's size cue)."""
     boxes = np.asarray(boxes_xyxy, np.float32).reshape(-1, 4)

@@ -1,0 +1,92 @@
+"""`transvisdrone verifier harvest|train`: train a verifier (a second look at every detection, from
+crops of the frames themselves) on a detector's own detections of a labelled split."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from ..data.config import default_cache_dir
+from ..errors import ConfigError
+
+
+def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
+    p = subparsers.add_parser(name, help="train a verifier that rescores a detector's detections",
+                              description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="verifier_command", metavar="ACTION", required=True)
+    harvest = sub.add_parser("harvest", help="crop clips of a detector's detections and of the labelled boxes")
+    harvest.add_argument("--weights", type=Path, help="detector weights (default: the shipped ones)")
+    harvest.add_argument("--data", type=Path, required=True, help="data YAML")
+    harvest.add_argument("--split", default="train", help="split to harvest (default train)")
+    harvest.add_argument("--every", type=int, default=15, help="every k-th labelled frame (default 15)")
+    harvest.add_argument("--copies", type=int, default=2, help="jittered copies of each labelled box (default 2)")
+    harvest.add_argument("--conf", type=float, default=0.05, help="keep detections scoring at least this")
+    harvest.add_argument("--img", type=int, help="detector input size (default: the size it was trained at)")
+    harvest.add_argument("--frames", type=int, default=5, help="frames per crop clip (default 5)")
+    harvest.add_argument("--cache-dir", default=None,
+                         help="decoded-frame cache folder (default: decode the videos, so crops keep full detail)")
+    harvest.add_argument("--cache-max-side", type=int, help="with --cache-dir: the cache's frame size")
+    harvest.add_argument("--device", default="cpu")
+    harvest.add_argument("--out", type=Path, default=Path("runs/verifier/crops.npz"), help="crop set (.npz)")
+    train = sub.add_parser("train", help="fit a verifier on a crop set")
+    train.add_argument("crops", type=Path, help="crop set written by `verifier harvest`")
+    train.add_argument("--frames", type=int, default=5, help="frames per crop clip, at most the harvested (default 5)")
+    train.add_argument("--epochs", type=int, default=10)
+    train.add_argument("--batch", type=int, default=128)
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--out", type=Path, default=Path("runs/verifier/verifier.safetensors"),
+                       help="verifier file (.safetensors)")
+    for action in (harvest, train):
+        action.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _harvest(args: argparse.Namespace) -> None:
+    from ..api import Detector
+    from ..data.dataset_yaml import load_dataset_spec
+    from ..data.sources import load_split
+    from ..verifier import VerifierConfig
+    from ..verifier_training import harvest_crops, save_crops
+    from ..weights import default_img_size, weights_or_shipped
+
+    if args.every < 1 or args.copies < 0 or args.frames < 1:
+        raise ConfigError(f"need --every >= 1, --copies >= 0, --frames >= 1; got {args.every}, {args.copies},"
+                          f" {args.frames}")
+    weights = weights_or_shipped(args.weights)
+    detector = Detector.from_weights(weights, args.device)
+    spec = load_dataset_spec(args.data)
+    if args.split not in spec.splits:
+        raise ConfigError(f"{args.data}: no split {args.split!r}; it has {', '.join(spec.splits) or 'none'}")
+    cache = args.cache_dir if args.cache_dir is not None else (default_cache_dir() if args.cache_max_side else None)
+    videos = load_split(spec, args.split, cache, cache_max_side=args.cache_max_side)
+    crops = harvest_crops(detector, videos, VerifierConfig(num_frames=args.frames), args.every, args.copies,
+                          args.conf, args.img or default_img_size(weights), progress=not args.no_progress)
+    save_crops(args.out, crops)
+    detections = int((crops.scores >= 0).sum())
+    print(f"{len(crops.labels)} crop clips ({int(crops.labels.sum())} drone, {int((~crops.labels).sum())} not; "
+          f"{detections} of them detections) from {len(videos)} videos: {args.out}")
+
+
+def _train(args: argparse.Namespace) -> None:
+    from ..verifier import VerifierConfig, save_verifier
+    from ..verifier_training import fit_verifier, load_crops
+
+    if args.epochs < 1 or args.batch < 1 or args.frames < 1:
+        raise ConfigError(f"need --epochs, --batch and --frames >= 1; got {args.epochs}, {args.batch}, {args.frames}")
+    crops = load_crops(args.crops)
+    begin = time.perf_counter()
+    model = fit_verifier(crops, VerifierConfig(num_frames=args.frames), args.epochs, args.batch, seed=args.seed,
+                         progress=not args.no_progress)
+    minutes = (time.perf_counter() - begin) / 60
+    save_verifier(model, args.out, {"crops": str(len(crops.labels)), "epochs": str(args.epochs),
+                                    "train_minutes": f"{minutes:.1f}", "crop_set": str(args.crops)})
+    print(f"verifier fitted on {len(crops.labels)} crop clips in {minutes:.1f} minutes: {args.out}")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.verifier_command == "harvest":
+        _harvest(args)
+    else:
+        _train(args)
+    return 0
