@@ -94,3 +94,21 @@ def test_export_command_half_fixed_batch(tmp_path, capsys):
     engine = StreamingDetector(OnnxStreamBackend(tmp_path / "tiny-onnx"), num_streams=2)
     with pytest.raises(ConfigError, match="dynamic-batch"):
         engine.update([np.zeros((64, 64, 3), np.uint8)] * 2)
+
+
+def test_the_verifier_rescores_the_onnxruntime_stream_as_the_pytorch_one(exported):
+    from transvisdrone.stream_onnx import OnnxStreamBackend
+    from transvisdrone.verifier import ClipVerifier, VerifierConfig
+
+    model, manifest = exported
+    torch.manual_seed(2)
+    verifier = ClipVerifier(VerifierConfig(num_frames=3, size=16, width=8)).eval()
+    rng = np.random.default_rng(1)
+    frames = [rng.integers(0, 255, (48, 64, 3), dtype=np.uint8) for _ in range(4)]
+    ref = StreamingDetector.from_model(model, img_size=64, square=True, conf=0.01, verifier=verifier).predict(frames)
+    got = StreamingDetector(OnnxStreamBackend(manifest), conf=0.01, verifier=verifier).predict(frames)
+    alone = StreamingDetector(OnnxStreamBackend(manifest), conf=0.01).predict(frames)
+    assert sum(len(d) for d in got) > 0
+    for g, r, a in zip(got, ref, alone, strict=True):
+        np.testing.assert_allclose(np.sort(g.scores), np.sort(r.scores), atol=1e-4)
+        assert len(g) <= len(a) and (g.scores.max(initial=0) <= a.scores.max(initial=0) + 1e-6)
