@@ -99,7 +99,7 @@ def evaluate_split(model: ClipVerifier, weights: Path, every: int, name: str, re
 def measure_fps(model: ClipVerifier, weights: Path, name: str) -> None:
     """Single-stream FPS on the first 110 frames of the first visible drone val video at its own
     resolution (the verifier crops the source frames), without and with the verifier, one after the
-    other; written into the verified row."""
+    other; written into the verified row beside, not in, its FPS column."""
     video = next(v for v in load_split(load_dataset_spec(ROOT / DATA), "val", None)
                  if Path(v.name).name.upper().startswith("V_DRONE"))
     frames = [video.frame(i) for i in range(min(110, video.num_frames))]
@@ -107,7 +107,8 @@ def measure_fps(model: ClipVerifier, weights: Path, name: str) -> None:
     alone = stream_fps(detector, frames, trained_img_size(weights))
     checked = stream_fps(detector, frames, trained_img_size(weights), verifier=model)
     row = json.loads((ROWS / f"{name}.json").read_text())
-    row.update({"fps": checked, "fps_detector_alone": alone, "fps_video": video.name})
+    # frames at the source size, unlike the table's FPS column (320 px cached frames): kept apart
+    row.update({"fps_source_frames": checked, "fps_source_frames_detector_alone": alone, "fps_video": video.name})
     (ROWS / f"{name}.json").write_text(json.dumps(row, indent=1))
     print(f"{video.name} ({frames[0].shape[1]}x{frames[0].shape[0]}): detector alone {alone:.1f} frames/s, "
           f"with the verifier {checked:.1f} ({checked / alone:.2f} of it)")
