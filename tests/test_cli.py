@@ -50,6 +50,26 @@ def test_demo_scores_the_shipped_detector_on_a_generated_clip(tmp_path, capsys):
     assert summary["frames"] == 8 and summary["targets"] > 0 and 0.0 <= summary["ap50"] <= 1.0
     assert (tmp_path / "generated.mp4").stat().st_size > 0
     assert len((tmp_path / "generated.jsonl").read_text().splitlines()) == 8
+    assert summary["verifier"] is None  # the shipped verifier belongs to the real-video weights
+
+
+def test_demo_on_a_video_runs_the_real_video_weights_with_the_shipped_verifier(tmp_path, capsys):
+    import cv2
+    import numpy as np
+
+    from transvisdrone.verifier import shipped_verifier
+
+    video = tmp_path / "sky.mp4"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 25.0, (160, 128))
+    for _ in range(4):
+        writer.write(np.full((128, 160, 3), 180, np.uint8))
+    writer.release()
+    assert main(["demo", "--source", str(video), "--out", str(tmp_path / "out")]) == 0
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["frames"] == 4 and summary["verifier"] == str(shipped_verifier())
+    assert "verified by" in capsys.readouterr().out
+    assert main(["demo", "--source", str(video), "--out", str(tmp_path / "alone"), "--no-verifier"]) == 0
+    assert json.loads((tmp_path / "alone" / "summary.json").read_text())["verifier"] is None
 
 
 def test_shipped_weights_are_the_default():
