@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
                         "targets": metrics.targets})
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     size = f"{img} px" if img else "each frame's own resolution"
-    checked = f", verified by {verifier}," if verifier else ""
+    checked = f"; verified by {verifier}" if verifier else ""
     print(f"TransVisDrone-{detector.cfg.scale} T={detector.cfg.num_frames} ({weights}{checked}) streaming at {size} on "
           f"{detector.device}: {count} frames, {summary['fps']} frames/s, {summary['detections']} detections")
     if truth_boxes is not None:
