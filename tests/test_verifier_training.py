@@ -20,7 +20,6 @@ from transvisdrone.verifier_training import (
     fit_verifier,
     jittered,
     load_crops,
-    ranking_ap,
     save_crops,
 )
 from transvisdrone.weights import save_weights
@@ -50,7 +49,6 @@ def test_fitting_separates_drones_from_the_rest() -> None:
     crops = separable_crops()
     model = fit_verifier(crops, VerifierConfig(num_frames=2, size=16, width=8), epochs=15, batch=16, progress=False)
     probabilities = crop_probabilities(model, crops)
-    assert ranking_ap(crops.labels, probabilities) == 1.0
     assert probabilities[crops.labels].min() > 0.5 > probabilities[~crops.labels].max()
     one_frame = fit_verifier(crops, VerifierConfig(num_frames=1, size=16, width=8), epochs=1, progress=False)
     assert one_frame.cfg.num_frames == 1 and crop_probabilities(one_frame, crops).shape == (64,)
@@ -58,10 +56,6 @@ def test_fitting_separates_drones_from_the_rest() -> None:
         fit_verifier(crops, VerifierConfig(num_frames=3, size=16), epochs=1, progress=False)
     with pytest.raises(DataError, match="drones and non-drones"):
         fit_verifier(crops.subset(crops.labels), VerifierConfig(num_frames=2, size=16), epochs=1, progress=False)
-
-
-def test_ranking_ap() -> None:
-    assert ranking_ap(np.array([True, False, True]), np.array([0.9, 0.8, 0.7])) == pytest.approx((1 + 2 / 3) / 2)
 
 
 def test_crop_sets_round_trip_and_bad_files_are_named(tmp_path: Path) -> None:

@@ -191,9 +191,3 @@ def crop_probabilities(model: ClipVerifier, crops: CropSet, batch: int = 512) ->
                                                       torch.from_numpy(crops.log_sides[i:i + batch]))).numpy()
                            for i in range(0, len(images), batch)] or [np.zeros(0, np.float32)])
 
-
-def ranking_ap(labels: np.ndarray, scores: np.ndarray) -> float:
-    """Average precision of ranking `labels` (Array[N] bool) by `scores`, highest first."""
-    hits = np.asarray(labels, bool)[np.argsort(-np.asarray(scores), kind="stable")]
-    precision = np.cumsum(hits) / np.arange(1, len(hits) + 1)
-    return float(precision[hits].sum() / max(hits.sum(), 1))
