@@ -190,4 +190,3 @@ def crop_probabilities(model: ClipVerifier, crops: CropSet, batch: int = 512) ->
     return np.concatenate([torch.sigmoid(model.eval()(crops_to_tensor(images[i:i + batch]),
                                                       torch.from_numpy(crops.log_sides[i:i + batch]))).numpy()
                            for i in range(0, len(images), batch)] or [np.zeros(0, np.float32)])
-
