@@ -31,7 +31,7 @@ from torch import nn
 
 from .errors import WeightsError
 from .postprocess import Detections
-from .weights import atomic_write
+from .weights import atomic_write, state_tensors
 
 FORMAT_NAME = "transvisdrone-verifier"
 FORMAT_VERSION = "1"
@@ -175,8 +175,7 @@ def verify(model: ClipVerifier, frames: Sequence[np.ndarray], detections: Detect
 
 def save_verifier(model: ClipVerifier, path: str | Path, metadata: dict[str, str] | None = None) -> None:
     """Write the verifier's tensors (fp32) and config to a safetensors file, atomically."""
-    tensors = {k: v.detach().float().contiguous().cpu() if v.is_floating_point() else v.detach().contiguous().cpu()
-               for k, v in model.state_dict().items()}
+    tensors = state_tensors(model)
     meta = {"format": FORMAT_NAME, "format_version": FORMAT_VERSION,
             "verifier_config": json.dumps(model.cfg.to_dict()), **(metadata or {})}
     atomic_write(path, lambda tmp: save_file(tensors, tmp, metadata=meta))

@@ -81,10 +81,15 @@ def atomic_write(path: str | Path, write: Callable[[str], None]) -> None:
             os.unlink(tmp)
 
 
+def state_tensors(module: torch.nn.Module) -> dict[str, torch.Tensor]:
+    """`module`'s parameters and buffers as contiguous CPU tensors, floating-point ones as fp32 (for safetensors)."""
+    return {k: v.detach().float().contiguous().cpu() if v.is_floating_point() else v.detach().contiguous().cpu()
+            for k, v in module.state_dict().items()}
+
+
 def save_weights(model: TransVisDrone, path: str | Path, metadata: dict[str, str] | None = None) -> None:
     """Write `model`'s parameters and buffers (fp32) plus its config to a safetensors file, atomically."""
-    tensors = {k: v.detach().float().contiguous().cpu() if v.is_floating_point() else v.detach().contiguous().cpu()
-               for k, v in model.state_dict().items()}
+    tensors = state_tensors(model)
     meta = {"format": FORMAT_NAME, "format_version": FORMAT_VERSION, "model_config": model.cfg.to_json()}
     meta.update(metadata or {})
     atomic_write(path, lambda tmp: save_file(tensors, tmp, metadata=meta))
