@@ -330,14 +330,22 @@ def evaluate_runs(runs: list[Path], peer: str | None, every: int, out: Path, aug
         print(format_table({name: row}), flush=True)
 
 
+@functools.cache
+def first_visible_drone_video(native: bool) -> Video:
+    """The val video every FPS is timed on: the first visible drone video, from the 320 px cache or
+    at full size."""
+    return next(v for v in validation_videos(native=native) if Path(v.name).name.upper().startswith("V_DRONE"))
+
+
+@functools.cache
+def visible_frames(native: bool) -> list[np.ndarray]:
+    """The first 110 frames of `first_visible_drone_video`."""
+    video = first_visible_drone_video(native)
+    return [video.frame(i) for i in range(min(110, video.num_frames))]
+
+
 def measure_fps(runs: list[Path], peer: str | None, out: Path, augment: bool = False) -> None:
     """Add single-stream FPS to the rows in `out`, one model after the other (run on an idle machine)."""
-    @functools.cache
-    def visible_frames(native: bool) -> list[np.ndarray]:
-        """The first 110 frames of the first visible drone video, from the 320 px cache or at full size."""
-        video = next(v for v in validation_videos(native=native) if Path(v.name).name.upper().startswith("V_DRONE"))
-        return [video.frame(i) for i in range(min(110, video.num_frames))]
-
     frames = visible_frames(False)
     measured = {row_name(run, augment): lambda run=run: arm_fps(
         run, visible_frames(True) if trained_native(run) else frames, augment) for run in runs}

@@ -33,8 +33,6 @@ from tqdm import tqdm
 
 from transvisdrone.api import Detector
 from transvisdrone.data.clips import clip_indices
-from transvisdrone.data.dataset_yaml import load_dataset_spec
-from transvisdrone.data.sources import load_split
 from transvisdrone.evaluation import EvalSettings, detect_video, scored_frames
 from transvisdrone.metrics_frames import FramePredictions, FrameTruth
 from transvisdrone.predictions_file import write_predictions_file
@@ -44,14 +42,16 @@ from transvisdrone.weights import trained_img_size
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from ablation import (  # noqa: E402
-    DATA,
     DATA_CONFUSER_CLASSES,
     DRONE,
+    first_visible_drone_video,
     format_false_alarms,
     format_table,
     is_confuser,
     score,
     stream_fps,
+    validation_videos,
+    visible_frames,
 )
 
 ROWS = ROOT / "benchmarks/ablation/results"
@@ -62,9 +62,8 @@ def evaluate_split(model: ClipVerifier, weights: Path, every: int, name: str, re
     """Score the val split with the detector alone and with `model`, in one pass over the videos."""
     detector = Detector.from_weights(weights)
     settings = EvalSettings(img_size=trained_img_size(weights), classes=(DRONE,), augment=augment)
-    videos = load_split(load_dataset_spec(ROOT / DATA), "val", None)
-    objects = {v.name: v for v in load_split(load_dataset_spec(ROOT / DATA_CONFUSER_CLASSES), "val", None)
-               if is_confuser(v.name)}
+    videos = validation_videos(native=True)
+    objects = {v.name: v for v in validation_videos(DATA_CONFUSER_CLASSES) if is_confuser(v.name)}
     truths, alone, checked = [], [], []
     seconds = {"detector": 0.0, "verifier": 0.0}
     for video in tqdm(videos, unit="video"):
@@ -97,20 +96,19 @@ def evaluate_split(model: ClipVerifier, weights: Path, every: int, name: str, re
 
 
 def measure_fps(model: ClipVerifier, weights: Path, name: str) -> None:
-    """Single-stream FPS on the first 110 frames of the first visible drone val video at its own
-    resolution (the verifier crops the source frames), without and with the verifier, one after the
-    other; written into the verified row beside, not in, its FPS column."""
-    video = next(v for v in load_split(load_dataset_spec(ROOT / DATA), "val", None)
-                 if Path(v.name).name.upper().startswith("V_DRONE"))
-    frames = [video.frame(i) for i in range(min(110, video.num_frames))]
+    """Single-stream FPS on the frames `ablation.py fps` times, at their own resolution (the verifier
+    crops the source frames), without and with the verifier, one after the other; written into the
+    verified row beside, not in, its FPS column."""
+    frames = visible_frames(native=True)
     detector = Detector.from_weights(weights)
     alone = stream_fps(detector, frames, trained_img_size(weights))
     checked = stream_fps(detector, frames, trained_img_size(weights), verifier=model)
     row = json.loads((ROWS / f"{name}.json").read_text())
     # frames at the source size, unlike the table's FPS column (320 px cached frames): kept apart
-    row.update({"fps_source_frames": checked, "fps_source_frames_detector_alone": alone, "fps_video": video.name})
+    row.update({"fps_source_frames": checked, "fps_source_frames_detector_alone": alone,
+                "fps_video": first_visible_drone_video(native=True).name})
     (ROWS / f"{name}.json").write_text(json.dumps(row, indent=1))
-    print(f"{video.name} ({frames[0].shape[1]}x{frames[0].shape[0]}): detector alone {alone:.1f} frames/s, "
+    print(f"{row['fps_video']} ({frames[0].shape[1]}x{frames[0].shape[0]}): detector alone {alone:.1f} frames/s, "
           f"with the verifier {checked:.1f} ({checked / alone:.2f} of it)")
 
 
