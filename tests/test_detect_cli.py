@@ -99,20 +99,27 @@ def test_frame_folder_and_max_frames(setup, tmp_path):
     assert names == [f"{i:04d}.png" for i in range(5)]
 
 
-def test_weights_default_to_the_shipped_ones_at_their_trained_size(setup, tmp_path, monkeypatch):
+def engine_arguments(monkeypatch) -> list[dict]:
+    """The keyword arguments of every `StreamingDetector` built from now on (the engine still runs)."""
     from transvisdrone.stream import StreamingDetector
-    from transvisdrone.weights import shipped_weights, trained_img_size
 
-    sizes = []
+    seen = []
     original = StreamingDetector.__init__
 
     def spy(self, backend, *args, **kwargs):
-        sizes.append(kwargs["img_size"])
+        seen.append(kwargs)
         original(self, backend, *args, **kwargs)
 
     monkeypatch.setattr(StreamingDetector, "__init__", spy)
+    return seen
+
+
+def test_weights_default_to_the_shipped_ones_at_their_trained_size(setup, tmp_path, monkeypatch):
+    from transvisdrone.weights import shipped_weights, trained_img_size
+
+    engines = engine_arguments(monkeypatch)
     assert main(["detect", str(setup[1]), "--out", str(tmp_path), "--max-frames", "3", "--no-progress"]) == 0
-    assert sizes == [trained_img_size(shipped_weights())]
+    assert [e["img_size"] for e in engines] == [trained_img_size(shipped_weights())]
     assert len((tmp_path / "clip.jsonl").read_text().splitlines()) == 3
 
 
@@ -174,17 +181,9 @@ def test_weights_trained_on_native_windows_run_at_each_frames_own_size(setup, tm
 
 def test_the_shipped_weights_run_with_the_shipped_verifier_and_other_weights_without(setup, tmp_path, monkeypatch,
                                                                                       capsys):
-    from transvisdrone.stream import StreamingDetector
     from transvisdrone.verifier import ClipVerifier, VerifierConfig, save_verifier
 
-    verifiers = []
-    original = StreamingDetector.__init__
-
-    def spy(self, backend, *args, **kwargs):
-        verifiers.append(kwargs["verifier"])
-        original(self, backend, *args, **kwargs)
-
-    monkeypatch.setattr(StreamingDetector, "__init__", spy)
+    engines = engine_arguments(monkeypatch)
     assert main(["detect", str(setup[1]), "--out", str(tmp_path), "--max-frames", "2", "--no-progress"]) == 0
     assert main(["detect", str(setup[1]), "--out", str(tmp_path), "--max-frames", "2", "--no-progress",
                  "--no-verifier"]) == 0
@@ -192,6 +191,7 @@ def test_the_shipped_weights_run_with_the_shipped_verifier_and_other_weights_wit
     own = tmp_path / "verifier.safetensors"
     save_verifier(ClipVerifier(VerifierConfig(num_frames=3, width=8)), own)
     assert detect(setup, tmp_path, "--verifier", str(own)) == 0
+    verifiers = [e["verifier"] for e in engines]
     assert [type(v).__name__ for v in verifiers] == ["ClipVerifier", "NoneType", "NoneType", "ClipVerifier"]
     assert verifiers[0].cfg.num_frames == 5 and verifiers[3].cfg.width == 8
     assert detect(setup, tmp_path, "--verifier", str(own), "--no-verifier") == 2
