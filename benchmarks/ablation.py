@@ -55,7 +55,7 @@ from transvisdrone.metrics import Curves, evaluate
 from transvisdrone.metrics_frames import FramePredictions, FrameTruth
 from transvisdrone.stream import StreamingDetector
 from transvisdrone.verifier import ClipVerifier
-from transvisdrone.weights import read_metadata, trained_img_size
+from transvisdrone.weights import read_metadata, trained_img_size, trained_native
 
 ROOT = Path(__file__).resolve().parents[1]
 ARMS = ("t1", "t3", "t5", "t5-inconsistent", "t5-256")
@@ -185,20 +185,11 @@ def training_budget(run: Path) -> dict[str, object]:
             "num_frames": cfg["model"]["num_frames"], "consistent": cfg["data"]["augment"]["consistent"]}
 
 
-def trained_native(run: Path) -> bool:
-    """Whether `run` trained on native-scale windows (`data.native_windows` in its `config.yaml`), so
-    that it is scored at each video's own resolution."""
-    import yaml
-
-    config = run / "config.yaml"
-    return config.is_file() and bool(yaml.safe_load(config.read_text())["data"].get("native_windows"))
-
-
 def arm_fps(run: Path, fps_frames: list[np.ndarray], augment: bool = False) -> float:
     """Single-stream FPS of `run` on `fps_frames`, at its trained input size or, for a run on native
     windows, at the frames' own size."""
     weights = run / "best.safetensors"
-    img_size = None if trained_native(run) else trained_img_size(weights)
+    img_size = None if trained_native(weights) else trained_img_size(weights)
     return stream_fps(Detector.from_weights(weights), fps_frames, img_size, augment)
 
 
@@ -316,7 +307,7 @@ def evaluate_runs(runs: list[Path], peer: str | None, every: int, out: Path, aug
     source_videos = functools.cache(lambda: validation_videos(native=True))  # opened once, if a run needs them
 
     def score_run(run: Path) -> dict[str, object]:
-        native = trained_native(run) and not img_size
+        native = trained_native(run / "best.safetensors") and not img_size
         return evaluate_arm(run, source_videos() if native else videos, every, objects, out, augment, img_size,
                             native)
 
@@ -348,7 +339,7 @@ def measure_fps(runs: list[Path], peer: str | None, out: Path, augment: bool = F
     """Add single-stream FPS to the rows in `out`, one model after the other (run on an idle machine)."""
     frames = visible_frames(False)
     measured = {row_name(run, augment): lambda run=run: arm_fps(
-        run, visible_frames(True) if trained_native(run) else frames, augment) for run in runs}
+        run, visible_frames(True) if trained_native(run / "best.safetensors") else frames, augment) for run in runs}
     if peer:
         measured[PEER] = lambda: peer_fps(peer, frames)
     for name, fps in measured.items():

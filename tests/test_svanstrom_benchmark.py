@@ -12,8 +12,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from transvisdrone.config import ModelConfig
 from transvisdrone.data.dataset_yaml import load_dataset_spec
 from transvisdrone.metrics_frames import FramePredictions, FrameTruth
+from transvisdrone.models import build_model
+from transvisdrone.weights import save_weights
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -121,11 +124,9 @@ def test_ablation_scores_a_run_at_another_input_size_than_its_own(tmp_path: Path
 def test_ablation_scores_a_native_window_run_at_each_videos_own_resolution(tmp_path: Path, monkeypatch) -> None:
     ablation = load_script(ROOT / "benchmarks" / "ablation.py")
     native, letterboxed = tmp_path / "native", tmp_path / "letterboxed"
-    for run, flag in ((native, True), (letterboxed, False)):
-        run.mkdir()
-        (run / "config.yaml").write_text(f"data: {{img_size: 320, native_windows: {str(flag).lower()}}}\n")
-    assert ablation.trained_native(native) and not ablation.trained_native(letterboxed)
-    assert not ablation.trained_native(tmp_path / "weights-only")  # no config.yaml: an average of weights
+    model = build_model(ModelConfig.preset("n", width_multiple=0.125, num_frames=1))
+    save_weights(model, native / "best.safetensors", {"img_size": "320", "native_windows": "true"})
+    save_weights(model, letterboxed / "best.safetensors", {"img_size": "320"})
     calls, format_table = [], ablation.format_table
     monkeypatch.setattr(ablation, "validation_videos",
                         lambda data=ablation.DATA, native=False: [SimpleNamespace(name=f"source {native}")])
