@@ -185,12 +185,13 @@ def training_budget(run: Path) -> dict[str, object]:
             "num_frames": cfg["model"]["num_frames"], "consistent": cfg["data"]["augment"]["consistent"]}
 
 
-def arm_fps(run: Path, fps_frames: list[np.ndarray], augment: bool = False) -> float:
-    """Single-stream FPS of `run` on `fps_frames`, at its trained input size or, for a run on native
-    windows, at the frames' own size."""
+def arm_fps(run: Path, augment: bool = False) -> float:
+    """Single-stream FPS of `run` on the timed frames (`visible_frames`): from the 320 px cache at its
+    trained input size or, for a run on native windows, at full size and the frames' own size."""
     weights = run / "best.safetensors"
-    img_size = None if trained_native(weights) else trained_img_size(weights)
-    return stream_fps(Detector.from_weights(weights), fps_frames, img_size, augment)
+    native = trained_native(weights)
+    return stream_fps(Detector.from_weights(weights), visible_frames(native),
+                      None if native else trained_img_size(weights), augment)
 
 
 def peer_fps(weights: str, fps_frames: list[np.ndarray]) -> float:
@@ -337,11 +338,9 @@ def visible_frames(native: bool) -> list[np.ndarray]:
 
 def measure_fps(runs: list[Path], peer: str | None, out: Path, augment: bool = False) -> None:
     """Add single-stream FPS to the rows in `out`, one model after the other (run on an idle machine)."""
-    frames = visible_frames(False)
-    measured = {row_name(run, augment): lambda run=run: arm_fps(
-        run, visible_frames(True) if trained_native(run / "best.safetensors") else frames, augment) for run in runs}
+    measured = {row_name(run, augment): lambda run=run: arm_fps(run, augment) for run in runs}
     if peer:
-        measured[PEER] = lambda: peer_fps(peer, frames)
+        measured[PEER] = lambda: peer_fps(peer, visible_frames(False))
     for name, fps in measured.items():
         row = json.loads((out / f"{name}.json").read_text())
         row["fps"] = fps()
