@@ -64,7 +64,7 @@ def test_refuses_a_pickle_that_would_run_code(tmp_path):
     exploit.marker = marker
     path = tmp_path / "evil.pt"
     torch.save({"model": exploit}, path)
-    with pytest.raises(WeightsError, match=r"evil.pt: refusing to load global (posix|os|nt)\.system"):
+    with pytest.raises(WeightsError, match=r"evil.pt: refusing global (posix|os|nt)\.system"):
         convert_yolov5(path)
     assert not marker.exists()
     assert main(["convert-yolov5", str(path), str(tmp_path / "out.safetensors")]) == 2
@@ -75,7 +75,7 @@ def test_corrupt_and_foreign_checkpoints_are_named(tmp_path):
     truncated = tmp_path / "trunc.pt"
     torch.save({"model": torch.zeros(1000)}, tmp_path / "full.pt")
     truncated.write_bytes((tmp_path / "full.pt").read_bytes()[:300])
-    with pytest.raises(WeightsError, match="trunc.pt: not a readable PyTorch checkpoint"):
+    with pytest.raises(WeightsError, match=r"trunc.pt: not a zip-format PyTorch checkpoint \(corrupt or truncated"):
         convert_yolov5(truncated)
     with pytest.raises(WeightsError, match="full.pt: not a YOLOv5 checkpoint"):
         convert_yolov5(tmp_path / "full.pt")

@@ -11,8 +11,6 @@ bird), `id`, `bb: [left, top, w, h]` in pixels and `labels: {is_above_horizon: 1
 
 from __future__ import annotations
 
-import gzip
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DataError
+from .json_file import read_json
 
 __all__ = ["AotDetections", "AotGroundTruth", "load_groundtruth", "load_results", "parse_groundtruth",
            "parse_results"]
@@ -71,20 +70,6 @@ class AotDetections:
     score: np.ndarray
     track: np.ndarray
     tracks: list[tuple[str, object]]
-
-
-def _read_json(path: str | Path, what: str) -> object:
-    path = Path(path)
-    if not path.is_file():
-        raise DataError(f"{path}: no such {what} file")
-    opener = gzip.open if path.suffix == ".gz" else open
-    try:
-        with opener(path, "rt", encoding="utf-8") as file:
-            return json.load(file)
-    except json.JSONDecodeError as err:
-        raise DataError(f"{path}: not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})") from err
-    except (OSError, UnicodeDecodeError) as err:
-        raise DataError(f"{path}: cannot be read ({err})") from err
 
 
 def _number(value: object, where: str, what: str) -> float:
@@ -200,9 +185,9 @@ def parse_results(document: object, groundtruth: AotGroundTruth, source: str = "
 
 def load_groundtruth(path: str | Path) -> AotGroundTruth:
     """Read `groundtruth.json` (or `.json.gz`)."""
-    return parse_groundtruth(_read_json(path, "ground-truth"), str(path))
+    return parse_groundtruth(read_json(path, "ground-truth"), str(path))
 
 
 def load_results(path: str | Path, groundtruth: AotGroundTruth) -> AotDetections:
     """Read `results.json` (or `.json.gz`) for the images of `groundtruth`."""
-    return parse_results(_read_json(path, "results"), groundtruth, str(path))
+    return parse_results(read_json(path, "results"), groundtruth, str(path))

@@ -90,24 +90,31 @@ class ModelConfig:
     def __post_init__(self) -> None:
         if isinstance(self.temporal, dict):
             self.temporal = from_dict(TemporalConfig, self.temporal)
+        if not isinstance(self.temporal, TemporalConfig) or not all(
+                isinstance(v, list | tuple) for v in (self.temporal.window_size, self.temporal.shift_size)):
+            raise ConfigError(f"temporal must be a mapping with (t, h, w) window_size and shift_size, "
+                              f"got {self.temporal!r:.80}")
         self.temporal.window_size = tuple(self.temporal.window_size)
         self.temporal.shift_size = tuple(self.temporal.shift_size)
-        if self.scale not in SCALES:
+        if not isinstance(self.scale, str) or self.scale not in SCALES:
             raise ConfigError(f"model scale must be one of {' '.join(SCALES)}, got {self.scale!r}")
         depth, width = SCALES[self.scale]
         self.depth_multiple = depth if self.depth_multiple is None else self.depth_multiple
         self.width_multiple = width if self.width_multiple is None else self.width_multiple
-        if self.num_frames < 1:
-            raise ConfigError(f"num_frames must be >= 1, got {self.num_frames}")
-        if self.num_classes < 1:
-            raise ConfigError(f"num_classes must be >= 1, got {self.num_classes}")
+        check_model_limits(self)
         if self.names is None:
             self.names = ["drone"] if self.num_classes == 1 else [f"class{i}" for i in range(self.num_classes)]
+        if not isinstance(self.names, list) or not all(isinstance(n, str) for n in self.names):
+            raise ConfigError(f"names must be a list of strings, got {self.names!r:.80}")
         if len(self.names) != self.num_classes:
             raise ConfigError(f"{len(self.names)} class names given for num_classes={self.num_classes}")
         if self.anchors is None:
             levels = ([list(P2_ANCHORS)] if self.p2 else []) + [list(a) for a in COCO_ANCHORS]
             self.anchors = levels
+        if not (isinstance(self.anchors, list | tuple) and all(
+                isinstance(a, list | tuple) and len(a) <= MAX_ANCHOR_VALUES and all(_is_number(v) for v in a)
+                for a in self.anchors)):
+            raise ConfigError(f"anchors must be lists of at most {MAX_ANCHOR_VALUES} numbers per level")
         self.anchors = [[float(v) for v in level] for level in self.anchors]
         if len(self.anchors) != self.num_levels:
             raise ConfigError(f"{self.num_levels} detection levels need {self.num_levels} anchor lists, "
@@ -158,11 +165,56 @@ class ModelConfig:
         return from_dict(cls, json.loads(text))
 
 
+#: Bounds of a `ModelConfig`: anything beyond them is refused before a module is built, so that a
+#: hostile weights file cannot make the model allocate tens of gigabytes.
+MAX_FRAMES = 64
+MAX_CLASSES = 10_000
+MAX_MULTIPLE = 4.0
+MAX_ANCHOR_VALUES = 32
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _is_int(value: Any, low: int, high: int) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and low <= value <= high
+
+
+def check_model_limits(cfg: ModelConfig) -> None:
+    """Refuse wrong types and out-of-range sizes in `cfg` with one clear message (ConfigError)."""
+    t = cfg.temporal
+    checks = [
+        (_is_int(cfg.num_frames, 1, MAX_FRAMES), f"num_frames must be an integer in 1..{MAX_FRAMES}", cfg.num_frames),
+        (_is_int(cfg.num_classes, 1, MAX_CLASSES), f"num_classes must be an integer in 1..{MAX_CLASSES}",
+         cfg.num_classes),
+        (isinstance(cfg.p2, bool), "p2 must be true or false", cfg.p2),
+        (_is_number(cfg.depth_multiple) and 0 < cfg.depth_multiple <= MAX_MULTIPLE,
+         f"depth_multiple must be a number in (0, {MAX_MULTIPLE}]", cfg.depth_multiple),
+        (_is_number(cfg.width_multiple) and 0 < cfg.width_multiple <= MAX_MULTIPLE,
+         f"width_multiple must be a number in (0, {MAX_MULTIPLE}]", cfg.width_multiple),
+        (all(_is_int(v, 0, 256) for v in (*t.window_size, *t.shift_size)),
+         "temporal window_size and shift_size must hold integers in 0..256", (t.window_size, t.shift_size)),
+        (_is_int(t.depth, 0, 32), "temporal depth must be an integer in 0..32", t.depth),
+        (_is_int(t.head_dim, 1, 4096), "temporal head_dim must be an integer in 1..4096", t.head_dim),
+        (_is_number(t.mlp_ratio) and 0 < t.mlp_ratio <= 16, "temporal mlp_ratio must be in (0, 16]", t.mlp_ratio),
+        (_is_number(t.drop_path) and 0 <= t.drop_path < 1, "temporal drop_path must be in [0, 1)", t.drop_path),
+        (isinstance(t.causal, bool), "temporal causal must be true or false", t.causal),
+        (t.temporal_dim is None or _is_int(t.temporal_dim, 1, 4096), "temporal temporal_dim must be null or an "
+         "integer in 1..4096", t.temporal_dim),
+    ]
+    for ok, message, value in checks:
+        if not ok:
+            raise ConfigError(f"{message}, got {value!r:.80}")
+
+
 T = TypeVar("T")
 
 
 def from_dict(cls: type[T], values: dict[str, Any]) -> T:
     """Build dataclass `cls` from `values`, refusing unknown keys with a clear message."""
+    if not isinstance(values, dict):
+        raise ConfigError(f"{cls.__name__} must be a mapping, got {type(values).__name__}")
     known = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(values) - known)
     if unknown:

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import IO
 
 from .errors import DataError
+from .json_file import read_json
 from .metrics import Metrics, evaluate
 from .metrics_frames import FramePredictions, FrameTruth, pair_frames
 
@@ -95,15 +96,7 @@ def write_predictions_file(path: str | Path, truths: Sequence[FrameTruth],
 
 def _load(path: Path) -> dict:
     """The file's top-level object, checked for format and version."""
-    if not path.is_file():
-        raise DataError(f"{path}: no such predictions file")
-    try:
-        with _open(path, "r") as file:
-            document = json.load(file)
-    except json.JSONDecodeError as err:
-        raise DataError(f"{path}: not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})") from err
-    except (OSError, UnicodeDecodeError) as err:
-        raise DataError(f"{path}: cannot be read ({err})") from err
+    document = read_json(path, "predictions")
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise DataError(f"{path}: not a predictions file (expected an object with \"format\": \"{FORMAT}\")")
     if document.get("version") != VERSION:

@@ -1,20 +1,30 @@
-"""A restricted unpickler for PyTorch checkpoints that holds modules of code we do not have.
+"""The one unpickler that ever sees bytes from a user's file: allow-listed globals only.
 
-Official YOLOv5 checkpoints pickle whole `DetectionModel` objects. Loading them normally imports
-and runs YOLOv5 code, and lets a malicious file run anything. Here only tensor-rebuilding globals
-are real; module classes from an allow-listed set of packages become inert `StubObject`s that just
-record their pickled state; every other global (e.g. `os.system`) is refused.
+PyTorch checkpoints are pickles. Loading them normally imports and runs whatever the file names,
+so a malicious file can run anything. This module never hands user bytes to the `pickle` module's
+own loader; `restricted_loads` first scans the opcodes (refusing the copyreg extension opcodes,
+which look objects up without `find_class`), then unpickles with `RestrictedUnpickler`:
+
+- tensor-rebuilding functions and storage types resolve to this package's own bounded versions
+  (`torch_checkpoint`), a few plain containers and torch value types to the real thing;
+- with `stubs=True` (official YOLOv5 checkpoints, which pickle whole `nn.Module` trees), classes of
+  an allow-listed set of packages become inert `StubObject`s that only record their pickled
+  state: nothing is imported, and calling a stub runs no code;
+- every other global (`os.system`, `builtins.eval`, `torch.load`, ...) is refused.
 """
 
 from __future__ import annotations
 
 import collections
+import io
 import pickle
+import pickletools
+from collections.abc import Callable
 from typing import Any
 
 from .errors import WeightsError
 
-#: Globals rebuilt for real: tensors, parameters, and plain containers.
+#: Globals rebuilt for real: plain containers whose constructors run no user code.
 SAFE_GLOBALS: dict[tuple[str, str], Any] = {
     ("collections", "OrderedDict"): collections.OrderedDict,
     ("builtins", "set"): set,
@@ -23,19 +33,12 @@ SAFE_GLOBALS: dict[tuple[str, str], Any] = {
     ("builtins", "slice"): slice,
 }
 
-#: Globals taken from torch, resolved lazily (importing torch here would slow the CLI).
-TORCH_GLOBALS = {
-    ("torch._utils", "_rebuild_tensor_v2"),
-    ("torch._utils", "_rebuild_parameter"),
-    ("torch._utils", "_rebuild_parameter_with_state"),
-    ("torch", "Size"),
-    ("torch", "device"),
-    ("torch", "float16"),
-    ("torch", "float32"),
-}
-
-#: Modules whose classes are replaced by stubs: network layers and YOLOv5 / NumPy objects.
+#: Modules whose classes are replaced by stubs in YOLOv5 checkpoints: network layers, YOLOv5's own
+#: classes and the NumPy / pathlib / argparse values in its training options.
 STUB_MODULE_PREFIXES = ("torch.nn.modules.", "models.", "yolov5.", "utils.", "numpy", "pathlib", "argparse")
+
+#: Opcodes that resolve objects from copyreg's extension registry, bypassing `find_class`.
+REFUSED_OPCODES = {"EXT1", "EXT2", "EXT4"}
 
 
 class StubObject:
@@ -55,29 +58,54 @@ class StubObject:
 
 
 class RestrictedUnpickler(pickle.Unpickler):
-    """`pickle.Unpickler` that resolves only allow-listed globals (see module docstring)."""
+    """`pickle.Unpickler` that resolves only allow-listed globals (see the module docstring).
 
-    stub_classes: dict[str, type] = {}
+    Args:
+        file: The pickle's bytes as a binary file.
+        allowed: Extra (module, name) -> object the file may name (e.g. the tensor rebuilders).
+        persistent_load: Resolves persistent ids (a checkpoint's tensor storages), or None to refuse them.
+        stubs: Stand stubs in for classes of `STUB_MODULE_PREFIXES` instead of refusing them.
+    """
+
+    def __init__(self, file: io.BufferedIOBase, allowed: dict[tuple[str, str], Any],
+                 persistent_load: Callable[[Any], Any] | None, stubs: bool) -> None:
+        super().__init__(file)
+        self.allowed = {**SAFE_GLOBALS, **allowed}
+        self.resolve_persistent = persistent_load
+        self.stubs = stubs
+        self.stub_classes: dict[str, type] = {}
 
     def find_class(self, module: str, name: str) -> Any:
-        if (module, name) in SAFE_GLOBALS:
-            return SAFE_GLOBALS[(module, name)]
-        if (module, name) in TORCH_GLOBALS:
-            import importlib
-
-            return getattr(importlib.import_module(module), name)
-        if module.startswith(STUB_MODULE_PREFIXES):  # calling a stub runs no code
+        if (module, name) in self.allowed:
+            return self.allowed[(module, name)]
+        if self.stubs and module.startswith(STUB_MODULE_PREFIXES):
             key = f"{module}.{name}"
             if key not in self.stub_classes:
-                self.stub_classes[key] = type(name, (StubObject,), {"origin": key})
+                self.stub_classes[key] = type("Stub", (StubObject,), {"origin": key})
             return self.stub_classes[key]
-        raise WeightsError(f"refusing to load global {module}.{name}: this file would run code while "
-                           f"loading; only tensors and model structure are accepted")
+        raise WeightsError(f"refusing global {module}.{name}: loading this file would run code; only "
+                           f"tensors, plain values and model structure are accepted")
+
+    def persistent_load(self, pid: Any) -> Any:
+        if self.resolve_persistent is None:
+            raise WeightsError("unexpected persistent id in a plain pickle")
+        return self.resolve_persistent(pid)
 
 
-class RestrictedPickleModule:
-    """Stands in for the `pickle` module in `torch.load(pickle_module=...)`."""
+def restricted_loads(data: bytes, allowed: dict[tuple[str, str], Any],
+                     persistent_load: Callable[[Any], Any] | None = None, stubs: bool = False) -> Any:
+    """Unpickle `data` with `RestrictedUnpickler` after scanning its opcodes.
 
-    Unpickler = RestrictedUnpickler
-    load = pickle.load
-    __name__ = "transvisdrone.safe_unpickle"
+    Raises:
+        WeightsError: A refused global or opcode, or a malformed or truncated pickle.
+    """
+    try:
+        for opcode, _, position in pickletools.genops(data):
+            if opcode.name in REFUSED_OPCODES:
+                raise WeightsError(f"refusing pickle opcode {opcode.name} at byte {position}")
+        return RestrictedUnpickler(io.BytesIO(data), allowed, persistent_load, stubs).load()
+    except WeightsError:
+        raise
+    except (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, KeyError, IndexError,
+            RecursionError, MemoryError, OverflowError, UnicodeDecodeError) as err:
+        raise WeightsError(f"malformed pickle ({type(err).__name__}: {err})") from None

@@ -19,18 +19,19 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 import torch
-from safetensors import SafetensorError, safe_open
-from safetensors.torch import load_file, save_file
+from safetensors.torch import save_file
 from torch import nn
 
-from .errors import WeightsError
+from .config import from_dict
+from .errors import ConfigError, WeightsError
 from .postprocess import Detections
+from .safetensors_file import check_shapes, load_tensors, meta_shapes, read_header
 from .weights import atomic_write, state_tensors
 
 FORMAT_NAME = "transvisdrone-verifier"
@@ -58,6 +59,16 @@ class VerifierConfig:
     min_side: float = 24.0
     width: int = 32
     power: float = 1.0
+
+    def __post_init__(self) -> None:
+        limits = {"num_frames": (int, 1, 64), "size": (int, 8, 512), "context": (float, 0.1, 16.0),
+                  "min_side": (float, 0.0, 4096.0), "width": (int, 1, 1024), "power": (float, 0.0, 16.0)}
+        for name, (kind, low, high) in limits.items():
+            value = getattr(self, name)
+            allowed = (int,) if kind is int else (int, float)
+            if not isinstance(value, allowed) or isinstance(value, bool) or not low <= value <= high:
+                raise ConfigError(f"verifier {name} must be {'an integer' if kind is int else 'a number'} in "
+                                  f"{low}..{high}, got {value!r:.80}")
 
     def to_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -187,25 +198,17 @@ def load_verifier(path: str | Path, map_location: str | torch.device = "cpu") ->
     Raises:
         WeightsError: Missing file, not a verifier file, or tensors that do not match its config.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise WeightsError(f"{path}: verifier file not found")
-    try:
-        with safe_open(str(path), framework="pt") as f:
-            meta = f.metadata() or {}
-        state = load_file(str(path), device=str(map_location))
-    except (SafetensorError, OSError, ValueError) as err:
-        raise WeightsError(f"{path}: not a readable safetensors file: {err}") from None
+    meta, shapes = read_header(path, "verifier file")
     if meta.get("format") != FORMAT_NAME:
         raise WeightsError(f"{path}: a safetensors file, but not a transvisdrone verifier "
                            f"(format {meta.get('format')!r}; detector weights go to --weights)")
     try:
-        known = {f.name for f in fields(VerifierConfig)}
-        cfg = VerifierConfig(**{k: v for k, v in json.loads(meta["verifier_config"]).items() if k in known})
-        model = ClipVerifier(cfg)
-        model.load_state_dict(state)
-    except (KeyError, TypeError, ValueError, RuntimeError) as err:
-        raise WeightsError(f"{path}: verifier tensors do not match its config: {err}") from None
+        cfg = from_dict(VerifierConfig, json.loads(meta["verifier_config"]))
+    except (KeyError, json.JSONDecodeError, ConfigError, TypeError) as err:
+        raise WeightsError(f"{path}: invalid verifier_config metadata: {err}") from None
+    check_shapes(path, meta_shapes(lambda: ClipVerifier(cfg)), shapes)
+    model = ClipVerifier(cfg)
+    model.load_state_dict(load_tensors(path, map_location))
     return model.to(map_location).eval()
 
 

@@ -10,12 +10,12 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
-from safetensors import SafetensorError, safe_open
-from safetensors.torch import load_file, save_file
+from safetensors.torch import save_file
 
 from .config import ModelConfig
 from .errors import ConfigError, WeightsError
 from .models import TransVisDrone, build_model
+from .safetensors_file import check_shapes, load_tensors, meta_shapes, read_header
 
 FORMAT_NAME = "transvisdrone-weights"
 FORMAT_VERSION = "1"
@@ -97,49 +97,35 @@ def save_weights(model: TransVisDrone, path: str | Path, metadata: dict[str, str
 
 def read_metadata(path: str | Path) -> dict[str, str]:
     """The metadata of a transvisdrone weights file, with a clear error for anything else."""
-    path = Path(path)
-    if not path.is_file():
-        raise WeightsError(f"{path}: weights file not found")
-    try:
-        with safe_open(str(path), framework="pt") as f:
-            meta = f.metadata() or {}
-    except (SafetensorError, OSError, ValueError) as err:
-        hint = " (a pickled PyTorch/YOLOv5 checkpoint? convert it with `transvisdrone convert-yolov5`)" \
-            if _looks_like_zip_or_pickle(path) else ""
-        raise WeightsError(f"{path}: not a readable safetensors file{hint}: {err}") from None
+    return _read_weights_header(path)[0]
+
+
+def _read_weights_header(path: str | Path) -> tuple[dict[str, str], dict[str, tuple[int, ...]]]:
+    meta, shapes = read_header(path, "weights file")
     if meta.get("format") != FORMAT_NAME or "model_config" not in meta:
         raise WeightsError(f"{path}: a safetensors file, but not transvisdrone weights (no model_config metadata)")
-    return meta
-
-
-def _looks_like_zip_or_pickle(path: Path) -> bool:
-    with open(path, "rb") as f:
-        head = f.read(2)
-    return head in (b"PK", b"\x80\x02", b"\x80\x04", b"\x80\x05")
+    return meta, shapes
 
 
 def load_weights(path: str | Path, map_location: str | torch.device = "cpu") -> tuple[ModelConfig, dict]:
-    """Read (config, state_dict) from a weights file written by `save_weights`."""
-    meta = read_metadata(path)
+    """Read (config, state_dict) from a weights file written by `save_weights`.
+
+    The config is validated and its tensor shapes compared with the file's before any tensor is read.
+    """
+    meta, shapes = _read_weights_header(path)
     try:
         cfg = ModelConfig.from_json(meta["model_config"])
-    except (ConfigError, json.JSONDecodeError, TypeError) as err:
+    except (ConfigError, json.JSONDecodeError, TypeError, ValueError) as err:
         raise WeightsError(f"{path}: invalid model_config metadata: {err}") from None
-    try:
-        state = load_file(str(path), device=str(map_location))
-    except (SafetensorError, OSError, ValueError) as err:
-        raise WeightsError(f"{path}: corrupt or truncated tensor data: {err}") from None
-    return cfg, state
+    check_shapes(path, meta_shapes(lambda: build_model(cfg)), shapes)
+    return cfg, load_tensors(path, map_location)
 
 
 def model_from_weights(path: str | Path, map_location: str | torch.device = "cpu") -> TransVisDrone:
     """Rebuild the model described by a weights file and load its tensors (strict)."""
     cfg, state = load_weights(path, map_location)
     model = build_model(cfg)
-    missing, unexpected = model.load_state_dict(state, strict=False)
-    if missing or unexpected:
-        raise WeightsError(f"{path}: tensors do not match the stored config "
-                           f"(missing {missing[:3]}..., unexpected {unexpected[:3]}...)")
+    model.load_state_dict(state)
     return model
 
 

@@ -1,13 +1,12 @@
 """Import official YOLOv5 v6.0+/v7.0 checkpoints without the YOLOv5 code and without running pickled code.
 
-The checkpoint is read with `safe_unpickle.RestrictedUnpickler`; the stubbed `DetectionModel`
-tree is walked for its parameters and buffers, whose YOLOv5 layer indices (`model.17.cv1...`)
+The checkpoint is read by `torch_checkpoint.read_torch_checkpoint` (never `torch.load`); the stubbed
+`DetectionModel` tree is walked for its parameters and buffers, whose YOLOv5 layer indices (`model.17.cv1...`)
 are renamed to this package's module names (`neck.top_down3.cv1...`).
 """
 
 from __future__ import annotations
 
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +14,8 @@ import torch
 
 from .config import SCALES, ModelConfig
 from .errors import WeightsError
-from .safe_unpickle import RestrictedPickleModule, StubObject
+from .safe_unpickle import StubObject
+from .torch_checkpoint import read_torch_checkpoint
 
 _BACKBONE = {0: "backbone.stem", 1: "backbone.stage2.0", 2: "backbone.stage2.1", 3: "backbone.stage3.0",
              4: "backbone.stage3.1", 5: "backbone.stage4.0", 6: "backbone.stage4.1", 7: "backbone.stage5.0",
@@ -33,22 +33,19 @@ LAYER_NAMES = {
 def read_yolov5_checkpoint(path: str | Path) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
     """Return (model yaml dict + names + stride, flat YOLOv5 state dict) of a YOLOv5 `.pt` file."""
     path = Path(path)
-    if not path.is_file():
-        raise WeightsError(f"{path}: checkpoint not found")
-    try:
-        ckpt = torch.load(path, map_location="cpu", pickle_module=RestrictedPickleModule, weights_only=False)
-    except WeightsError as err:
-        raise WeightsError(f"{path}: {err}") from None
-    except (RuntimeError, EOFError, zipfile.BadZipFile, ValueError, KeyError, AttributeError, TypeError) as err:
-        raise WeightsError(f"{path}: not a readable PyTorch checkpoint (corrupt or truncated?): {err}") from None
-    if not isinstance(ckpt, dict) or not isinstance(ckpt.get("ema") or ckpt.get("model"), StubObject):
+    ckpt = read_torch_checkpoint(path, stubs=True)
+    models = [ckpt.get(key) for key in ("ema", "model") if isinstance(ckpt, dict)]
+    model = next((m for m in models if isinstance(m, StubObject)), None)
+    if model is None:
         raise WeightsError(f"{path}: not a YOLOv5 checkpoint (expected a dict with a pickled 'model')")
-    model = ckpt.get("ema") or ckpt["model"]
     attrs = model.state if isinstance(model.state, dict) else {}
     if not isinstance(attrs.get("yaml"), dict) or "_modules" not in attrs:
         raise WeightsError(f"{path}: the pickled model has no YOLOv5 'yaml' description")
     state: dict[str, torch.Tensor] = {}
-    _collect_tensors(model, "", state)
+    try:
+        _collect_tensors(model, "", state)
+    except (RecursionError, AttributeError, TypeError) as err:
+        raise WeightsError(f"{path}: malformed YOLOv5 model tree: {type(err).__name__}") from None
     info = dict(attrs["yaml"])
     info["names"] = attrs.get("names")
     return info, state

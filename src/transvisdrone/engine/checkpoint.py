@@ -1,4 +1,9 @@
-"""Training checkpoints: written atomically, read back with `torch.load(weights_only=True)`."""
+"""Training checkpoints: written atomically with `torch.save`, read back without `torch.load`.
+
+`last.ckpt` may come from anyone (a shared run folder), so it is read by
+`torch_checkpoint.read_torch_checkpoint`, which rebuilds tensors and plain values only, and its
+layout, configs and model tensor shapes are checked before a model is built from it.
+"""
 
 from __future__ import annotations
 
@@ -7,8 +12,13 @@ from typing import Any
 
 import torch
 
-from ..errors import WeightsError
+from ..config import ModelConfig, from_dict
+from ..errors import ConfigError, WeightsError
+from ..models import build_model
+from ..safetensors_file import check_shapes, meta_shapes
+from ..torch_checkpoint import read_torch_checkpoint
 from ..weights import atomic_write
+from .train_config import TrainConfig
 
 
 def save_checkpoint(path: str | Path, state: dict[str, Any]) -> None:
@@ -16,15 +26,37 @@ def save_checkpoint(path: str | Path, state: dict[str, Any]) -> None:
     atomic_write(path, lambda tmp: torch.save(state, tmp))
 
 
+#: Top-level entries of a checkpoint written by `Trainer.state`, and their types.
+CHECKPOINT_LAYOUT: dict[str, type | tuple[type, ...]] = {
+    "epoch": int, "best_ap": (int, float), "model": dict, "model_config": str, "optimizer": dict,
+    "scaler": dict, "rng": dict, "train_config": dict, "data_yaml": str,
+}
+
+
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    """Read a checkpoint written by `save_checkpoint`; pickled code is refused (`weights_only=True`)."""
-    path = Path(path)
-    if not path.is_file():
-        raise WeightsError(f"{path}: checkpoint not found")
+    """Read a checkpoint written by `save_checkpoint`, refusing pickled code and foreign layouts.
+
+    Raises:
+        WeightsError: A missing, corrupt or hostile file, a wrong layout, invalid configs, or model
+            tensors that do not match the stored model config.
+    """
+    state = read_torch_checkpoint(path)
+    if not isinstance(state, dict):
+        raise WeightsError(f"{path}: not a transvisdrone training checkpoint (holds {type(state).__name__})")
+    for key, kind in CHECKPOINT_LAYOUT.items():
+        if not isinstance(state.get(key), kind):
+            raise WeightsError(f"{path}: not a transvisdrone training checkpoint ({key!r} missing or "
+                               f"of type {type(state.get(key)).__name__})")
     try:
-        return torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises several types for corrupt or foreign files
-        raise WeightsError(f"{path}: not a readable training checkpoint: {err}") from None
+        cfg = ModelConfig.from_json(state["model_config"])
+        from_dict(TrainConfig, state["train_config"])
+    except (ConfigError, TypeError, ValueError) as err:
+        raise WeightsError(f"{path}: invalid configuration in the checkpoint: {err}") from None
+    tensors = state["model"]
+    if not all(isinstance(v, torch.Tensor) for v in tensors.values()):
+        raise WeightsError(f"{path}: the checkpoint's model state holds values that are not tensors")
+    check_shapes(path, meta_shapes(lambda: build_model(cfg)), {k: tuple(v.shape) for k, v in tensors.items()})
+    return state
 
 
 def rng_state() -> dict[str, Any]:

@@ -9,7 +9,6 @@ video whose frame index is the rank of the frame number among the flight's frame
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from collections import defaultdict
@@ -20,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import DataError
+from ...json_file import read_json
 from ..labels import Labels
 
 
@@ -35,12 +35,10 @@ class Flight:
 
 def load_groundtruth(path: Path) -> dict[str, Any]:
     """The `samples` mapping of a groundtruth.json file."""
-    if not path.is_file():
-        raise DataError(f"{path}: AOT groundtruth file not found")
+    data = read_json(path, "AOT groundtruth")
     try:
-        data = json.loads(path.read_text())
         samples = data["samples"]
-    except (ValueError, KeyError, TypeError) as err:
+    except (KeyError, TypeError) as err:
         raise DataError(f"{path}: not an AOT groundtruth.json ({type(err).__name__}: {err})") from None
     if not isinstance(samples, dict):
         raise DataError(f"{path}: 'samples' must map flight ids to flights")
