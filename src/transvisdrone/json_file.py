@@ -8,21 +8,26 @@ from pathlib import Path
 
 from .errors import DataError
 
-#: A `.gz` file may decompress to at most this many bytes plus `MAX_GZIP_RATIO` times its own size:
-#: JSON compresses 5-30x, a decompression bomb thousands of times.
-GZIP_ALLOWANCE = 64 << 20
-MAX_GZIP_RATIO = 100
+#: A compressed file may expand to at most this many bytes plus `MAX_EXPANSION` times its own size:
+#: JSON and crop arrays compress 2-30x, a decompression bomb thousands of times.
+EXPANSION_ALLOWANCE = 64 << 20
+MAX_EXPANSION = 100
+
+
+def check_expansion(path: Path, decompressed_bytes: int) -> None:
+    """Refuse a compressed `path` that (so far) expands to more than the bound above (DataError)."""
+    limit = EXPANSION_ALLOWANCE + MAX_EXPANSION * path.stat().st_size
+    if decompressed_bytes > limit:
+        raise DataError(f"{path}: decompresses to more than {limit >> 20} MB, over {MAX_EXPANSION} times its "
+                        f"own size (a decompression bomb?)")
 
 
 def _read_gzip(path: Path) -> bytes:
-    limit = GZIP_ALLOWANCE + MAX_GZIP_RATIO * path.stat().st_size
     chunks, total = [], 0
     with gzip.open(path, "rb") as file:
         while chunk := file.read(1 << 20):
             total += len(chunk)
-            if total > limit:
-                raise DataError(f"{path}: decompresses to more than {limit >> 20} MB, over {MAX_GZIP_RATIO} times "
-                                f"its own size (a decompression bomb?)")
+            check_expansion(path, total)
             chunks.append(chunk)
     return b"".join(chunks)
 

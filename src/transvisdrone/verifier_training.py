@@ -10,6 +10,7 @@ Crop sets are `.npz` files of plain arrays (`save_crops`, `load_crops`; no pickl
 
 from __future__ import annotations
 
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -23,6 +24,7 @@ from .data.clips import clip_indices
 from .data.video import Video
 from .errors import DataError
 from .evaluation import EvalSettings, detect_video, scored_frames
+from .json_file import check_expansion
 from .track import iou_matrix
 from .verifier import ClipVerifier, VerifierConfig, at_source_size, box_log_sides, crop_windows, crops_to_tensor
 from .weights import atomic_write
@@ -126,10 +128,14 @@ def load_crops(path: str | Path) -> CropSet:
     path = Path(path)
     if not path.is_file():
         raise DataError(f"{path}: no such crop set (write one with `transvisdrone verifier harvest`)")
+    if not zipfile.is_zipfile(path):
+        raise DataError(f"{path}: not a crop set written by `transvisdrone verifier harvest` (not an .npz archive)")
     try:
+        with zipfile.ZipFile(path) as archive:
+            check_expansion(path, sum(member.file_size for member in archive.infolist()))
         with np.load(path, allow_pickle=False) as data:
             return CropSet(**{f.name: data[f.name] for f in fields(CropSet)})
-    except (KeyError, ValueError, OSError) as err:
+    except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile) as err:
         raise DataError(f"{path}: not a crop set written by `transvisdrone verifier harvest`: {err}") from None
 
 

@@ -7,14 +7,17 @@ are renamed to this package's module names (`neck.top_down3.cv1...`).
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
 import torch
 
 from .config import SCALES, ModelConfig
-from .errors import WeightsError
+from .errors import ConfigError, WeightsError
+from .models import build_model
 from .safe_unpickle import StubObject
+from .safetensors_file import check_shapes, meta_shapes
 from .torch_checkpoint import read_torch_checkpoint
 
 _BACKBONE = {0: "backbone.stem", 1: "backbone.stage2.0", 2: "backbone.stage2.1", 3: "backbone.stage3.0",
@@ -107,8 +110,20 @@ def yolov5_anchors(state: dict[str, torch.Tensor], info: dict[str, Any], strides
 
 
 def convert_yolov5(path: str | Path, num_frames: int = 1) -> tuple[ModelConfig, dict[str, torch.Tensor]]:
-    """Read a YOLOv5 checkpoint into (config, state dict in this package's names)."""
+    """Read a YOLOv5 checkpoint into (config, state dict in this package's names).
+
+    The tensors must be exactly those of the YOLOv5 model its yaml describes (checked on the meta
+    device before anything is built); T > 1 adds temporal blocks that the file does not hold.
+    """
     info, state = read_yolov5_checkpoint(path)
-    cfg = yolov5_config(info, num_frames)
-    cfg.anchors = [[round(v, 4) for v in level] for level in yolov5_anchors(state, info, cfg.strides)]
-    return cfg, rename_yolov5_state(state, cfg.num_levels)
+    try:
+        cfg = yolov5_config(info, num_frames)
+        cfg.anchors = [[round(v, 4) for v in level] for level in yolov5_anchors(state, info, cfg.strides)]
+        renamed = rename_yolov5_state(state, cfg.num_levels)
+    except WeightsError as err:
+        raise WeightsError(f"{path}: {err}") from None
+    except (ConfigError, KeyError, TypeError, ValueError, IndexError, RuntimeError) as err:
+        raise WeightsError(f"{path}: not a YOLOv5 v6.0+ model description ({type(err).__name__}: {err})") from None
+    single_frame = dataclasses.replace(cfg, num_frames=1)
+    check_shapes(path, meta_shapes(lambda: build_model(single_frame)), {k: tuple(v.shape) for k, v in renamed.items()})
+    return cfg, renamed

@@ -28,8 +28,10 @@ def build_datasets(cfg: TrainConfig, data_yaml: str | Path) -> tuple[ClipDataset
     return train, build_dataset(data_yaml, "val", cfg.data, train=False)
 
 
-def initial_model(cfg: TrainConfig, train_set: ClipDataset, log: bool) -> TransVisDrone:
-    """The model for a new run: class names from the data, anchors refit if needed, initial weights."""
+def initial_model(cfg: TrainConfig, train_set: ClipDataset, log: bool,
+                  initial: dict[str, torch.Tensor] | None) -> TransVisDrone:
+    """The model for a new run: class names from the data, anchors refit if needed, and the tensors of
+    `initial` (`initial_state(cfg.weights)`, read before any data work) where names and shapes agree."""
     model_cfg = dataclasses.replace(cfg.model, num_classes=len(train_set.names), names=list(train_set.names))
     if cfg.autoanchor:
         sizes = label_sizes(train_set.videos, cfg.data.img_size)
@@ -40,8 +42,8 @@ def initial_model(cfg: TrainConfig, train_set: ClipDataset, log: bool) -> TransV
         model_cfg.anchors = anchors
     torch.manual_seed(cfg.seed)
     model = build_model(model_cfg)
-    if cfg.weights:
-        counts = load_matching(model, initial_state(cfg.weights, model_cfg.num_frames), source=cfg.weights)
+    if initial is not None:
+        counts = load_matching(model, initial, source=cfg.weights)
         if log:
             print(f"initial weights {cfg.weights}: {counts['loaded']} tensors loaded, "
                   f"{counts['partial']} partly, {counts['skipped']} fresh")

@@ -27,7 +27,7 @@ from . import run_log
 from .checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from .distributed import DistInfo, mean_over_processes
 from .optim import ModelEMA, learning_rate, parameter_groups
-from .setup import build_datasets, freeze_norm_layers, initial_model, train_loader
+from .setup import build_datasets, freeze_norm_layers, initial_model, initial_state, train_loader
 from .train_config import TrainConfig
 from .validate import validate
 
@@ -50,9 +50,10 @@ class Trainer:
             data_yaml = data_yaml or state["data_yaml"]
         self.data_yaml = str(data_yaml)
         self.cfg, self.device, self.log = cfg, dist.device, dist.is_main
+        initial = initial_state(cfg.weights, cfg.model.num_frames) if state is None and cfg.weights else None
         self.train_set, self.val_set = build_datasets(cfg, data_yaml)
         if state is None:
-            self.model = initial_model(cfg, self.train_set, self.log).to(self.device)
+            self.model = initial_model(cfg, self.train_set, self.log, initial).to(self.device)
         else:
             self.model = build_model(ModelConfig.from_json(state["model_config"])).to(self.device)
         self.world = dist.world_size
