@@ -1,7 +1,15 @@
 """CLI exit codes and output."""
 
 import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
 
+import pytest
+
+import transvisdrone
 from transvisdrone.cli import main
 from transvisdrone.config import ModelConfig
 from transvisdrone.models import build_model
@@ -32,6 +40,45 @@ def test_gflops_grow_with_the_temporal_blocks(capsys):
     assert clip["gflops_per_frame_by_part"]["temporal"] > 0 == single["gflops_per_frame_by_part"]["temporal"]
     assert abs(clip["gflops_per_frame_by_part"]["backbone_neck"] - single["gflops_per_frame"]
                + single["gflops_per_frame_by_part"]["head"]) < 1e-3
+
+
+# Builds the parser and answers `--help` of the tool and of every command and action, in a fresh process;
+# prints the heavy modules that imported.
+_HELP_PROBE = textwrap.dedent("""
+    import argparse, contextlib, io, sys
+    from transvisdrone.cli import build_parser, main
+
+    def leaves(parser, words):
+        subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        yield words
+        for name, sub in (subs[0].choices.items() if subs else ()):
+            yield from leaves(sub, [*words, name])
+
+    for words in list(leaves(build_parser(), [])):
+        with contextlib.redirect_stdout(io.StringIO()):
+            try:
+                main([*words, "--help"])
+            except SystemExit:
+                pass
+    print(" ".join(m for m in ("torch", "torchvision", "cv2", "matplotlib", "scipy", "onnx", "onnxruntime")
+                   if m in sys.modules))
+""")
+
+
+def test_help_imports_no_heavy_module():
+    env = dict(os.environ, PYTHONPATH=str(Path(transvisdrone.__file__).parents[1]))
+    probe = subprocess.run([sys.executable, "-c", _HELP_PROBE], env=env, capture_output=True, text=True, check=True)
+    assert probe.stdout.strip() == "", f"--help imported {probe.stdout.strip()}"
+
+
+def test_top_level_help_says_what_the_tool_does_and_lists_every_command(capsys):
+    from transvisdrone.cli import COMMANDS
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert exit_info.value.code == 0 and "Find drones in the video of a flying camera" in out
+    assert "transvisdrone.commands" not in out and all(f"    {name}" in out for name in COMMANDS)
 
 
 def test_errors_exit_2_with_one_line(tmp_path, capsys):

@@ -22,10 +22,11 @@ import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode, sdpa_flop_count
 
-from .bench_modes import MODES, BenchConfig, Mode, bench_model, build_modes, synthetic_frames
+from .bench_config import BenchConfig
+from .bench_modes import Mode, bench_model, build_modes, synthetic_frames
 from .stream import StreamingDetector
 
-__all__ = ["MODES", "BenchConfig", "format_table", "rss_profile", "run_benchmark"]
+__all__ = ["BenchConfig", "format_table", "rss_profile", "run_benchmark"]
 
 
 def _attention_flops(query_shape: torch.Size, key_shape: torch.Size, value_shape: torch.Size, *args: object,

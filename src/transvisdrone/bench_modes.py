@@ -28,6 +28,7 @@ import numpy as np
 import torch
 
 from .api import frame_to_tensor
+from .bench_config import BenchConfig
 from .config import ModelConfig, TemporalConfig
 from .data.letterbox import letterbox_params
 from .models import TransVisDrone, build_model
@@ -35,29 +36,6 @@ from .postprocess import postprocess
 from .stream import STAGES, StreamingDetector, TorchStreamBackend
 from .stream_cache import Ring
 from .stream_temporal import all_frames_block, newest_frame_block, plan_block
-
-MODES = ("yolov5", "naive_sliding", "naive_sliding_kernels", "streaming", "streaming_uncached", "streaming_causal",
-         "streaming_causal_cached", "non_overlapping", "non_overlapping_kernels", "onnxruntime")
-
-
-@dataclass
-class BenchConfig:
-    """What to measure. `frames` per repeat is rounded up to a multiple of T."""
-
-    scale: str = "s"
-    num_frames: int = 5
-    img_size: int = 640
-    batch: int = 1
-    device: str = "cpu"
-    half: bool = False
-    repeats: int = 5
-    frames: int = 10
-    warmup: int = 5
-    temporal_dim: int | None = None
-    modes: tuple[str, ...] = MODES
-    seed: int = 0
-    width_multiple: float | None = None  # overrides the scale's width (small test models)
-    threads: int | None = None  # CPU threads for PyTorch and onnxruntime; None keeps PyTorch's default
 
 
 def synthetic_frames(count: int, size: int, seed: int = 0) -> list[np.ndarray]:

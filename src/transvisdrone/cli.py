@@ -1,5 +1,8 @@
 """The `transvisdrone` command line. Each subcommand lives in `transvisdrone.commands.<name>` and
-exposes `add_parser(subparsers)` and `run(args) -> int`; this file only wires them together."""
+exposes `add_parser(subparsers, name)` and `run(args) -> int`; this file only wires them together.
+
+Answering `--help` must stay fast: a command module imports only argparse-level things at the top
+and leaves PyTorch, OpenCV and the rest to its `run`."""
 
 from __future__ import annotations
 
@@ -9,30 +12,36 @@ import sys
 
 from .errors import TransVisDroneError
 
-#: subcommand name -> module under transvisdrone.commands
+DESCRIPTION = ("Find drones in the video of a flying camera with TransVisDrone, a spatio-temporal transformer "
+               "detector: detect and track them in videos, frame folders, cameras and streams; score, train and "
+               "export detectors.")
+EPILOG = "Run `transvisdrone COMMAND --help` for a command's options. `transvisdrone demo` shows it at work."
+
+#: subcommand name -> module under transvisdrone.commands, in the order `--help` lists them
 COMMANDS: dict[str, str] = {
     "demo": "demo",
+    "detect": "detect",
+    "val": "val",
+    "train": "train",
+    "synth": "synth",
+    "data": "data",
+    "verifier": "verifier",
+    "export": "export",
+    "benchmark": "benchmark",
     "info": "info",
     "convert-yolov5": "convert",
     "average-weights": "average",
-    "train": "train",
     "aot-eval": "aot_eval",
-    "synth": "synth",
-    "data": "data",
-    "val": "val",
-    "verifier": "verifier",
-    "detect": "detect",
-    "export": "export",
-    "benchmark": "benchmark",
 }
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="transvisdrone", description=__doc__.split("\n")[0])
+    """The parser of every command (building it imports no heavy module)."""
     from . import __version__
 
+    parser = argparse.ArgumentParser(prog="transvisdrone", description=DESCRIPTION, epilog=EPILOG)
     parser.add_argument("--version", action="version", version=f"transvisdrone {__version__}")
-    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
     for name, module in COMMANDS.items():
         importlib.import_module(f"transvisdrone.commands.{module}").add_parser(subparsers, name)
     return parser

@@ -1,4 +1,5 @@
-"""Per-frame detection files (jsonl, csv, MOT, AOT) and annotated video, written as frames arrive.
+"""Per-frame detection files (jsonl, csv, MOT, AOT), written as frames arrive (`outputs_video`
+writes the annotated video).
 
 Every writer streams: a line (or JSON list entry) per frame, flushed as it goes, so a live source
 of any length runs in constant memory and an interrupted run leaves a readable file (`close`
@@ -20,12 +21,12 @@ from __future__ import annotations
 import json
 from abc import ABC, abstractmethod
 from pathlib import Path
-from typing import IO
+from typing import IO, TYPE_CHECKING
 
-import cv2
 import numpy as np
 
-from .stream import FrameResult
+if TYPE_CHECKING:
+    from .stream import FrameResult
 
 FORMATS = ("jsonl", "csv", "mot", "aot")
 SUFFIXES = {"jsonl": ".jsonl", "csv": ".csv", "mot": ".txt", "aot": ".json"}
@@ -72,7 +73,7 @@ class DetectionWriter(ABC):
         self.close()
 
 
-def _rows(result: FrameResult) -> list[tuple[list[float], float, int, int]]:
+def rows(result: FrameResult) -> list[tuple[list[float], float, int, int]]:
     """(box xyxy, score, class, track id or -1) per detection."""
     det = result.detections
     ids = result.track_ids if result.track_ids is not None else np.full(len(det), -1)
@@ -96,13 +97,13 @@ class CsvWriter(DetectionWriter):
 
     def format(self, result: FrameResult) -> str:
         return "".join(f"{result.index},{result.name},{','.join(f'{v:.2f}' for v in box)},{score:.5f},{cls},"
-                       f"{self.names[cls]},{track}\n" for box, score, cls, track in _rows(result))
+                       f"{self.names[cls]},{track}\n" for box, score, cls, track in rows(result))
 
 
 class MotWriter(DetectionWriter):
     def format(self, result: FrameResult) -> str:
         return "".join(f"{result.index + 1},{track},{x1:.2f},{y1:.2f},{x2 - x1:.2f},{y2 - y1:.2f},{score:.5f},"
-                       "-1,-1,-1\n" for (x1, y1, x2, y2), score, _, track in _rows(result))
+                       "-1,-1,-1\n" for (x1, y1, x2, y2), score, _, track in rows(result))
 
 
 class AotWriter(DetectionWriter):
@@ -111,7 +112,7 @@ class AotWriter(DetectionWriter):
 
     def format(self, result: FrameResult) -> str:
         detections = []
-        for rank, ((x1, y1, x2, y2), score, cls, track) in enumerate(_rows(result)):
+        for rank, ((x1, y1, x2, y2), score, cls, track) in enumerate(rows(result)):
             detections.append({"x": round((x1 + x2) / 2, 2), "y": round((y1 + y2) / 2, 2), "w": round(x2 - x1, 2),
                                "h": round(y2 - y1, 2), "s": round(score, 5),
                                "track_id": track if result.track_ids is not None else rank, "n": self.names[cls]})
@@ -125,44 +126,3 @@ WRITERS: dict[str, type[DetectionWriter]] = {"jsonl": JsonlWriter, "csv": CsvWri
 def open_writer(fmt: str, out_dir: str | Path, name: str, names: list[str]) -> DetectionWriter:
     """The writer of format `fmt` (one of `FORMATS`) for source `name`: `<out_dir>/<name><suffix>`."""
     return WRITERS[fmt](Path(out_dir) / f"{name}{SUFFIXES[fmt]}", names)
-
-
-def _color(key: int) -> tuple[int, int, int]:
-    """A stable, distinct BGR colour per track id (or class)."""
-    hue = (key * 47) % 180
-    bgr = cv2.cvtColor(np.uint8([[[hue, 220, 255]]]), cv2.COLOR_HSV2BGR)[0, 0]
-    return int(bgr[0]), int(bgr[1]), int(bgr[2])
-
-
-def draw_detections(image: np.ndarray, result: FrameResult, names: list[str]) -> np.ndarray:
-    """A copy of the BGR `image` with boxes, class names, scores and track ids drawn."""
-    out = image.copy()
-    thickness = max(1, round(max(out.shape[:2]) / 640))
-    for (x1, y1, x2, y2), score, cls, track in _rows(result):
-        color = _color(track if track >= 0 else cls)
-        p1, p2 = (int(x1), int(y1)), (int(round(x2)), int(round(y2)))
-        cv2.rectangle(out, p1, p2, color, thickness, cv2.LINE_AA)
-        label = f"{names[cls]} {score:.2f}" + (f" #{track}" if track >= 0 else "")
-        cv2.putText(out, label, (p1[0], max(p1[1] - 4, 10)), cv2.FONT_HERSHEY_SIMPLEX, 0.4 * thickness, color,
-                    thickness, cv2.LINE_AA)
-    return out
-
-
-class AnnotatedVideo:
-    """An mp4 (`mp4v`) of the frames with their detections drawn, opened at the first frame's size."""
-
-    def __init__(self, path: str | Path, fps: float, names: list[str]) -> None:
-        self.path, self.fps, self.names = Path(path), fps, names
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.writer: cv2.VideoWriter | None = None
-
-    def write(self, result: FrameResult) -> None:
-        image = draw_detections(result.image, result, self.names)
-        if self.writer is None:
-            size = (image.shape[1], image.shape[0])
-            self.writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, size)
-        self.writer.write(image)
-
-    def close(self) -> None:
-        if self.writer is not None:
-            self.writer.release()

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..bench import MODES
+from ..bench_config import MODES
 
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:

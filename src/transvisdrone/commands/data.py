@@ -7,27 +7,13 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import cv2
-import numpy as np
+from ..data.config import default_cache_dir
+from ..data.dataset_yaml import SPLITS
 
-from ..data.config import DataConfig, default_cache_dir
-from ..data.dataset import ClipDataset, build_dataset, build_loader
-from ..data.dataset_yaml import SPLITS, load_dataset_spec
-from ..data.hard_negatives import mine_hard_negatives, with_neighbours, write_hard_negatives
-from ..data.inspection import (
-    SIZE_BINS,
-    loader_throughput,
-    missing_frames,
-    render_clip,
-    render_frame,
-    split_stats,
-)
-from ..data.issues import Issues
-from ..data.sources import load_split
-from ..data.video import Video
-from ..errors import ConfigError, DataError
-from ..predictions_file import read_predictions_file
+if TYPE_CHECKING:
+    from ..data.video import Video
 
 _COLUMNS = (
     "videos",
@@ -42,7 +28,8 @@ _COLUMNS = (
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(
-        name, help="check a data YAML or draw its boxes", description=__doc__.split("\n")[0]
+        name, help="check a data YAML, draw its boxes, time its loader or list hard negatives",
+        description=__doc__.split("\n")[0]
     )
     sub = p.add_subparsers(dest="data_command", metavar="ACTION", required=True)
     check = sub.add_parser("check", help="validate every file and print per-split statistics")
@@ -97,6 +84,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
 
 
 def _table(stats: dict[str, dict]) -> str:
+    from ..data.inspection import SIZE_BINS
+
     head = ["split", *(c.replace("_frames", "").replace("_boxes", "") for c in _COLUMNS), *SIZE_BINS]
     rows = [head] + [
         [split, *(str(s[c]) for c in _COLUMNS), *(str(s["box_sizes"][b]) for b in SIZE_BINS)]
@@ -108,6 +97,11 @@ def _table(stats: dict[str, dict]) -> str:
 
 
 def _check(args: argparse.Namespace) -> int:
+    from ..data.dataset_yaml import load_dataset_spec
+    from ..data.inspection import missing_frames, split_stats
+    from ..data.issues import Issues
+    from ..data.sources import load_split
+
     spec = load_dataset_spec(args.data)
     issues = Issues("skip")  # report every problem, not only the first
     stats = {}
@@ -126,6 +120,10 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _find(args: argparse.Namespace) -> tuple[Video, list[Video]]:
+    from ..data.dataset_yaml import load_dataset_spec
+    from ..data.sources import load_split
+    from ..errors import DataError
+
     spec = load_dataset_spec(args.data)
     for split in [args.split] if args.split else [s for s in SPLITS if spec.splits[s]]:
         videos = load_split(spec, split, args.cache_dir, cache_max_side=args.cache_max_side)
@@ -136,6 +134,14 @@ def _find(args: argparse.Namespace) -> tuple[Video, list[Video]]:
 
 
 def _show(args: argparse.Namespace) -> int:
+    import cv2
+    import numpy as np
+
+    from ..data.config import DataConfig
+    from ..data.dataset import ClipDataset
+    from ..data.inspection import render_clip, render_frame
+    from ..errors import ConfigError, DataError
+
     video, videos = _find(args)
     if not 0 <= args.frame < video.num_frames:
         raise DataError(
@@ -162,6 +168,10 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    from ..data.config import DataConfig
+    from ..data.dataset import build_dataset, build_loader
+    from ..data.inspection import loader_throughput
+
     cfg = DataConfig(img_size=args.img_size, num_frames=args.num_frames, cache_dir=args.cache_dir,
                      cache_max_side=args.cache_max_side)
     dataset = build_dataset(args.data, args.split, cfg, train=not args.eval)
@@ -187,6 +197,9 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _hard_negatives(args: argparse.Namespace) -> int:
+    from ..data.hard_negatives import mine_hard_negatives, with_neighbours, write_hard_negatives
+    from ..predictions_file import read_predictions_file
+
     predictions = read_predictions_file(args.predictions)
     hard = mine_hard_negatives(predictions, args.conf)
     rows = with_neighbours(hard, args.radius)

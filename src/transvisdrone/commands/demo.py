@@ -40,7 +40,8 @@ def generated_clip(frames: int, seed: int):
 def run(args: argparse.Namespace) -> int:
     from ..api import Detector
     from ..metrics import FramePredictions, FrameTruth, evaluate
-    from ..outputs import AnnotatedVideo, open_writer
+    from ..outputs import open_writer
+    from ..outputs_video import AnnotatedVideo
     from ..weights import default_img_size, shipped_weights, synthetic_demo_weights
 
     # The real-video weights do not know the generated clip's rendered drones (out of their domain),

@@ -82,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from ..outputs import AnnotatedVideo, open_writer
+    from ..outputs import open_writer
+    from ..outputs_video import AnnotatedVideo
     from ..sources import open_source
     from ..stream import stream_frames
     from ..track import ByteTracker

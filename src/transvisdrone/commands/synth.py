@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from ..data.synthetic import DIFFICULTIES, SynthConfig, write_synthetic
+from ..data.synthetic_config import DIFFICULTIES, SynthConfig
 from ..errors import ConfigError
 
 
@@ -39,6 +39,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..data.synthetic import write_synthetic
+
     if args.fps <= 0:
         raise ConfigError(f"--fps must be > 0, got {args.fps}")
     cfg = SynthConfig(args.videos, args.frames, args.size, args.seed, args.difficulty, args.fps)

@@ -9,11 +9,11 @@ from typing import TYPE_CHECKING
 
 from ..data.config import default_cache_dir
 from ..errors import ConfigError, DataError
-from ..metrics_frames import FramePredictions, FrameTruth
 from .verifier_args import add_verifier_arguments, verifier_path
 
 if TYPE_CHECKING:
     from ..metrics import Metrics
+    from ..metrics_frames import FramePredictions, FrameTruth
 
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:

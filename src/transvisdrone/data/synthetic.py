@@ -23,42 +23,12 @@ import cv2
 import numpy as np
 import yaml
 
-from ..errors import ConfigError, DataError
+from ..errors import DataError
 from .formats.dogfight import write_dogfight
 from .sprites import bird, motion_blur, paste, quadcopter, random_walk, smooth_noise, speck
+from .synthetic_config import SynthConfig
 
-DIFFICULTIES = ("easy", "normal", "temporal")
 _WORLD = 1.6  # world canvas side relative to the frame: room for the camera to pan and zoom
-
-
-@dataclass
-class SynthConfig:
-    """Settings of a synthetic dataset.
-
-    Attributes:
-        videos: Number of videos.
-        frames: Frames per video.
-        size: Frame (width, height), px.
-        seed: Base seed.
-        difficulty: One of `DIFFICULTIES`.
-        fps: Frame rate written to the files.
-    """
-
-    videos: int = 6
-    frames: int = 60
-    size: tuple[int, int] = (320, 256)
-    seed: int = 0
-    difficulty: str = "normal"
-    fps: float = 30.0
-
-    def __post_init__(self) -> None:
-        if self.difficulty not in DIFFICULTIES:
-            raise ConfigError(f"difficulty must be one of {', '.join(DIFFICULTIES)}, got {self.difficulty!r}")
-        if self.videos < 1 or self.frames < 1 or min(self.size) < 32:
-            raise ConfigError(
-                f"need videos >= 1, frames >= 1 and both sides >= 32 px; got {self.videos}, "
-                f"{self.frames}, {self.size}"
-            )
 
 
 @dataclass
