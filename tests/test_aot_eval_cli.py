@@ -74,8 +74,9 @@ def test_aot_eval_bad_input_exits_2_naming_the_file(tmp_path: Path, capsys: pyte
     assert main(["aot-eval", "--gt", str(gt_path), "--results", str(res_path)]) == 2
     assert "'other.png' is not in the ground truth" in capsys.readouterr().err
     res_path.write_text("[]")
-    assert main(["aot-eval", "--gt", str(gt_path), "--results", str(res_path), "--min-track-len", "-1"]) == 2
-    assert "min_track_len must be >= 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        main(["aot-eval", "--gt", str(gt_path), "--results", str(res_path), "--min-track-len", "-1"])
+    assert exit_info.value.code == 2 and "--min-track-len: must be an integer >= 0" in capsys.readouterr().err
 
 
 def test_aot_eval_requires_its_files(capsys: pytest.CaptureFixture) -> None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from typing import NoReturn
 
 from .errors import TransVisDroneError
 
@@ -35,11 +36,18 @@ COMMANDS: dict[str, str] = {
 }
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, `PROG: error: MESSAGE (see PROG --help)`, exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every command (building it imports no heavy module)."""
     from . import __version__
 
-    parser = argparse.ArgumentParser(prog="transvisdrone", description=DESCRIPTION, epilog=EPILOG)
+    parser = _Parser(prog="transvisdrone", description=DESCRIPTION, epilog=EPILOG)
     parser.add_argument("--version", action="version", version=f"transvisdrone {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
     for name, module in COMMANDS.items():

@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from .options import non_negative_int
+
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(name, help="AOT challenge metrics (EDR, HFAR, FPPI, AFDR) of a results.json",
@@ -17,7 +19,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
                         "(x, y) = box centre")
     p.add_argument("--min-score", type=float, default=0.0,
                    help="drop detections scored below this (default 0)")
-    p.add_argument("--min-track-len", type=int, default=0,
+    p.add_argument("--min-track-len", type=non_negative_int, default=0,
                    help="keep a detection only once its track is this many frames old (default 0: off)")
     p.add_argument("--json-out", type=Path, help="also write the full report, with every encounter, as JSON")
     p.set_defaults(func=run)

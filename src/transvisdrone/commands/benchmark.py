@@ -8,27 +8,30 @@ import sys
 from pathlib import Path
 
 from ..bench_config import MODES
+from .options import device, img_size, non_negative_int, positive_int
 
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(name, help="frames per second and latency: YOLOv5 baseline, sliding clips, streaming, "
                                          "causal streaming, non-overlapping clips, onnxruntime")
     p.add_argument("--model", default="s", help="scale n, s, m, l or x (default s)")
-    p.add_argument("--frames", type=int, default=5, help="clip length T (default 5)")
-    p.add_argument("--img", type=int, default=640, help="square input size (default 640)")
-    p.add_argument("--batch", type=int, default=1, help="streams batched per forward (default 1)")
-    p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default cpu)")
+    p.add_argument("--frames", type=positive_int, default=5, help="clip length T (default 5)")
+    p.add_argument("--img", type=img_size, default=640, help="square input size (default 640)")
+    p.add_argument("--batch", type=positive_int, default=1, help="streams batched per forward (default 1)")
+    p.add_argument("--device", type=device, default="cpu", help="cpu, cuda, cuda:N or mps (default cpu)")
     p.add_argument("--half", action="store_true", help="fp16 model (GPU)")
-    p.add_argument("--temporal-dim", type=int, default=None, help="also time streaming with temporal blocks at this "
-                                                                  "width")
+    p.add_argument("--temporal-dim", type=positive_int, default=None,
+                   help="also time streaming with temporal blocks at this width")
     p.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES), help="modes to time (default all)")
-    p.add_argument("--repeats", type=int, default=5, help="timed repeats per mode; the median is reported (default 5)")
-    p.add_argument("--repeat-frames", type=int, default=10, help="frames per repeat, rounded up to a multiple of T")
-    p.add_argument("--warmup", type=int, default=5, help="untimed frames per mode first (default 5)")
+    p.add_argument("--repeats", type=positive_int, default=5,
+                   help="timed repeats per mode; the median is reported (default 5)")
+    p.add_argument("--repeat-frames", type=positive_int, default=10,
+                   help="frames per repeat, rounded up to a multiple of T")
+    p.add_argument("--warmup", type=non_negative_int, default=5, help="untimed frames per mode first (default 5)")
     p.add_argument("--threads", type=int, default=None,
                    help="CPU threads for PyTorch and onnxruntime (default: PyTorch's); on a machine shared with other "
                         "work 1 avoids threads stalling on each other")
-    p.add_argument("--rss-frames", type=int, default=0,
+    p.add_argument("--rss-frames", type=non_negative_int, default=0,
                    help="then stream this many synthetic frames (with tracking and a jsonl writer) and record RSS")
     p.add_argument("--json-out", default=None, help="write the report as JSON here")
     p.set_defaults(func=run)

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import argparse
 
+from .options import positive_int
+
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(name, help="convert an official YOLOv5 v6.0+/v7.0 .pt to safetensors weights")
     p.add_argument("checkpoint", help="YOLOv5 checkpoint, e.g. yolov5l.pt")
     p.add_argument("output", help="output .safetensors file")
-    p.add_argument("--frames", type=int, default=1,
+    p.add_argument("--frames", type=positive_int, default=1,
                    help="clip length T of the written model (default 1: plain YOLOv5; T > 1 adds fresh "
                         "temporal blocks)")
     p.set_defaults(func=run)

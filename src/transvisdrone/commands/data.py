@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 
 from ..data.config import default_cache_dir
 from ..data.dataset_yaml import SPLITS
+from .options import img_size, non_negative_int, positive_int, probability
 
 if TYPE_CHECKING:
     from ..data.video import Video
@@ -40,15 +41,15 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     )
     show.add_argument("data", help="data YAML")
     show.add_argument("--video", required=True, help="video name (e.g. ir/IR_DRONE_001) or file stem")
-    show.add_argument("--frame", type=int, required=True, help="0-based frame index")
+    show.add_argument("--frame", type=non_negative_int, required=True, help="0-based frame index")
     show.add_argument(
         "--split", choices=SPLITS, help="split to look in (default: the first holding the video)"
     )
     show.add_argument(
         "--clip", action="store_true", help="draw the clip ending at the frame, augmented for training"
     )
-    show.add_argument("--num-frames", type=int, default=5, help="clip length T (default 5)")
-    show.add_argument("--img-size", type=int, default=640, help="input size of the clip frames (default 640)")
+    show.add_argument("--num-frames", type=positive_int, default=5, help="clip length T (default 5)")
+    show.add_argument("--img-size", type=img_size, default=640, help="input size of the clip frames (default 640)")
     show.add_argument(
         "--no-augment", action="store_true", help="with --clip: letterbox only, as in evaluation"
     )
@@ -60,25 +61,25 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     bench.add_argument(
         "--eval", action="store_true", help="evaluation walk (letterbox only) instead of training"
     )
-    bench.add_argument("--num-frames", type=int, default=5, help="clip length T (default 5)")
-    bench.add_argument("--img-size", type=int, default=640, help="input size (default 640)")
-    bench.add_argument("--workers", type=int, default=2, help="loader worker processes (default 2)")
-    bench.add_argument("--batch", type=int, default=4, help="clips per batch (default 4)")
-    bench.add_argument("--batches", type=int, default=25, help="batches timed after 2 warm-up batches")
+    bench.add_argument("--num-frames", type=positive_int, default=5, help="clip length T (default 5)")
+    bench.add_argument("--img-size", type=img_size, default=640, help="input size (default 640)")
+    bench.add_argument("--workers", type=non_negative_int, default=2, help="loader worker processes (default 2)")
+    bench.add_argument("--batch", type=positive_int, default=4, help="clips per batch (default 4)")
+    bench.add_argument("--batches", type=positive_int, default=25, help="batches timed after 2 warm-up batches")
     bench.add_argument("--json", action="store_true", help="print the result as JSON")
     hard = sub.add_parser(
         "hard-negatives", help="list the target-free frames of a predictions file that a detector fired on, "
         "for training's data.hard_negatives"
     )
     hard.add_argument("predictions", help="predictions.json written by `transvisdrone val` (e.g. --split train)")
-    hard.add_argument("--conf", type=float, default=0.1, help="a frame is hard if a detection scores at least "
+    hard.add_argument("--conf", type=probability, default=0.1, help="a frame is hard if a detection scores at least "
                       "this (default 0.1)")
-    hard.add_argument("--radius", type=int, default=0, help="also list the frames within this many frames of "
-                      "each hard frame (default 0)")
+    hard.add_argument("--radius", type=non_negative_int, default=0,
+                      help="also list the frames within this many frames of each hard frame (default 0)")
     hard.add_argument("--out", default="hard_negatives.csv", help="output CSV (default hard_negatives.csv)")
     for q in (check, show, bench):
         q.add_argument("--cache-dir", default=default_cache_dir(), help="decoded-frame cache folder")
-        q.add_argument("--cache-max-side", type=int, help="decode frames shrunk to this longer side, as "
+        q.add_argument("--cache-max-side", type=positive_int, help="decode frames shrunk to this longer side, as "
                        "training's data.cache_max_side does (reuses its cache; default: full size)")
     p.set_defaults(func=run)
 

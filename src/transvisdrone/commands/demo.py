@@ -9,6 +9,7 @@ import json
 import time
 from pathlib import Path
 
+from .options import device, img_size, positive_int, probability
 from .verifier_args import add_verifier_arguments, verifier_path
 
 
@@ -18,12 +19,12 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
     p.add_argument("--weights", help="weights file (default: the shipped real-video weights; on the generated "
                                      "clip, the shipped synthetic-domain weights)")
-    p.add_argument("--img", type=int, help="input size (default: the size the weights were trained at; each "
+    p.add_argument("--img", type=img_size, help="input size (default: the size the weights were trained at; each "
                    "frame's own size for weights trained on native windows)")
-    p.add_argument("--conf", type=float, default=0.25, help="score threshold (default 0.25)")
-    p.add_argument("--frames", type=int, default=90, help="length of the generated clip (default 90)")
+    p.add_argument("--conf", type=probability, default=0.25, help="score threshold (default 0.25)")
+    p.add_argument("--frames", type=positive_int, default=90, help="length of the generated clip (default 90)")
     p.add_argument("--seed", type=int, default=2026, help="seed of the generated clip")
-    p.add_argument("--device", default="cpu")
+    p.add_argument("--device", type=device, default="cpu", help="cpu, cuda, cuda:N or mps (default cpu)")
     add_verifier_arguments(p)
     p.set_defaults(func=run)
 

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..outputs import FORMATS
+from .options import device, img_size, positive_int, probability
 from .verifier_args import add_verifier_arguments, verifier_path
 
 if TYPE_CHECKING:
@@ -23,17 +24,18 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--weights",
                    help="weights (.safetensors; default: the weights shipped with the package); with --backend "
                         "onnxruntime, an export's .onnx.json or its folder")
-    p.add_argument("--img", type=int,
+    p.add_argument("--img", type=img_size,
                    help="network input size, longer side (default: the size the weights were trained at; "
                         "each frame's own size for weights trained on native windows)")
-    p.add_argument("--conf", type=float, default=0.25, help="score threshold (default 0.25)")
-    p.add_argument("--iou", type=float, default=0.45, help="NMS IoU threshold (default 0.45)")
+    p.add_argument("--conf", type=probability, default=0.25,
+                   help="score threshold: only detections scored at least this are written (default 0.25)")
+    p.add_argument("--iou", type=probability, default=0.45, help="NMS IoU threshold (default 0.45)")
     p.add_argument("--classes", nargs="+", help="report only these classes, by name or index (e.g. drone)")
     p.add_argument("--out", default="runs/detect", help="output folder (default runs/detect)")
     p.add_argument("--format", choices=FORMATS, default="jsonl", help="detections file format (default jsonl)")
     p.add_argument("--save-video", action="store_true", help="also write <out>/<source>.mp4 with boxes drawn")
     p.add_argument("--track", action="store_true", help="link detections into tracks (ByteTrack-style)")
-    p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default cpu)")
+    p.add_argument("--device", type=device, default="cpu", help="cpu, cuda, cuda:N or mps (default cpu)")
     p.add_argument("--backend", choices=("torch", "onnxruntime"), default="torch",
                    help="run the PyTorch weights or an ONNX export (default torch)")
     p.add_argument("--cache-layers", action="store_true",
@@ -42,7 +44,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
                    help="horizontal-flip test-time augmentation (each frame and its mirror; twice the compute; "
                         "--backend torch)")
     add_verifier_arguments(p)
-    p.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
+    p.add_argument("--max-frames", type=positive_int, default=None, help="stop after this many frames")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 

@@ -6,16 +6,19 @@ import argparse
 import json
 from pathlib import Path
 
+from .options import img_size, positive_int
+
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(name, help="export the model to ONNX (clip model + streaming parts), checked with "
                                          "onnxruntime")
     p.add_argument("--weights", help="weights file (.safetensors; default: the weights shipped with the package)")
     p.add_argument("--format", choices=("onnx",), default="onnx", help="export format (default onnx)")
-    p.add_argument("--img", type=int, help="square network input size (default: the size the weights were trained at)")
+    p.add_argument("--img", type=img_size,
+                   help="square network input size (default: the size the weights were trained at)")
     p.add_argument("--half", action="store_true", help="fp16 graphs (GPU / TensorRT)")
     p.add_argument("--dynamic-batch", action="store_true", help="dynamic batch dimension (several streams)")
-    p.add_argument("--opset", type=int, default=17, help="ONNX opset (default 17)")
+    p.add_argument("--opset", type=positive_int, default=17, help="ONNX opset (default 17)")
     p.add_argument("--out", default=None,
                    help="output folder (default: <weights stem>-onnx beside the weights; for the shipped weights, "
                         "in runs/export)")

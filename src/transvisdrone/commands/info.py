@@ -6,18 +6,19 @@ import argparse
 import json
 
 from ..config import ModelConfig, TemporalConfig
+from .options import img_size, positive_int
 
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(name, help="print a model's config, parameters and GFLOPs per frame")
     p.add_argument("--model", default="s", help="scale n, s, m, l or x (default s)")
-    p.add_argument("--frames", type=int, default=5, help="clip length T (default 5)")
-    p.add_argument("--classes", type=int, default=1, help="number of classes (default 1)")
+    p.add_argument("--frames", type=positive_int, default=5, help="clip length T (default 5)")
+    p.add_argument("--classes", type=positive_int, default=1, help="number of classes (default 1)")
     p.add_argument("--p2", action="store_true", help="add the stride-4 P2 detection level")
     p.add_argument("--causal", action="store_true", help="causal temporal attention")
-    p.add_argument("--temporal-dim", type=int, default=None, help="reduced width of the temporal blocks")
+    p.add_argument("--temporal-dim", type=positive_int, default=None, help="reduced width of the temporal blocks")
     p.add_argument("--weights", help="read the model from a weights file instead")
-    p.add_argument("--img", type=int, default=640, help="input size for GFLOPs (default 640)")
+    p.add_argument("--img", type=img_size, default=640, help="input size for GFLOPs (default 640)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=run)
 

@@ -6,7 +6,7 @@ import argparse
 import time
 
 from ..data.synthetic_config import DIFFICULTIES, SynthConfig
-from ..errors import ConfigError
+from .options import positive_float, positive_int
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -24,8 +24,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
         description=__doc__.split("\n")[0],
     )
     p.add_argument("out_dir", help="output folder (created)")
-    p.add_argument("--videos", type=int, default=6, help="number of videos (default 6)")
-    p.add_argument("--frames", type=int, default=60, help="frames per video (default 60)")
+    p.add_argument("--videos", type=positive_int, default=6, help="number of videos (default 6)")
+    p.add_argument("--frames", type=positive_int, default=60, help="frames per video (default 60)")
     p.add_argument("--size", type=_size, default=(320, 256), help="frame size WxH (default 320x256)")
     p.add_argument("--seed", type=int, default=0, help="seed; the same seed writes the same dataset")
     p.add_argument(
@@ -34,15 +34,13 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
         default="normal",
         help="easy | normal | temporal (drones look like static specks; only motion tells them apart)",
     )
-    p.add_argument("--fps", type=float, default=30.0, help="frame rate of the files (default 30)")
+    p.add_argument("--fps", type=positive_float, default=30.0, help="frame rate of the files (default 30)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..data.synthetic import write_synthetic
 
-    if args.fps <= 0:
-        raise ConfigError(f"--fps must be > 0, got {args.fps}")
     cfg = SynthConfig(args.videos, args.frames, args.size, args.seed, args.difficulty, args.fps)
     start = time.perf_counter()
     path = write_synthetic(args.out_dir, cfg)

@@ -6,21 +6,23 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from .options import img_size, non_negative_int, positive_float, positive_int, train_device
+
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(name, help="train a detector on a data YAML")
     p.add_argument("--data", help="data YAML (see `transvisdrone data check`)")
     p.add_argument("--model", help="scale n, s, m, l or x (default s)")
-    p.add_argument("--frames", type=int, help="clip length T (default 5)")
-    p.add_argument("--img", type=int, help="square input size, multiple of 32 (default 640)")
-    p.add_argument("--epochs", type=int, help="epochs (default 80)")
-    p.add_argument("--time", type=float, dest="time_limit_h", metavar="HOURS",
+    p.add_argument("--frames", type=positive_int, help="clip length T (default 5)")
+    p.add_argument("--img", type=img_size, help="square input size, multiple of 32 (default 640)")
+    p.add_argument("--epochs", type=positive_int, help="epochs (default 80)")
+    p.add_argument("--time", type=positive_float, dest="time_limit_h", metavar="HOURS",
                    help="wall-clock budget: epochs are re-planned to fit it (overrides --epochs)")
-    p.add_argument("--batch", type=int, help="clips per step on each process (default 4)")
+    p.add_argument("--batch", type=positive_int, help="clips per step on each process (default 4)")
     p.add_argument("--weights", help="initial weights: transvisdrone .safetensors or YOLOv5 .pt")
     p.add_argument("--config", help="YAML of TrainConfig fields (nested model/data/loss sections)")
-    p.add_argument("--device", help="cpu, cuda, 0 or 0,1 (default: CUDA if available)")
-    p.add_argument("--workers", type=int, help="data workers per process (default 2)")
+    p.add_argument("--device", type=train_device, help="cpu, cuda, 0 or 0,1 (default: CUDA if available)")
+    p.add_argument("--workers", type=non_negative_int, help="data workers per process (default 2)")
     p.add_argument("--seed", type=int, help="seed (default 0)")
     p.add_argument("--out", default="runs/train", help="run folder (default runs/train)")
     p.add_argument("--resume", metavar="RUN", help="continue the run in folder RUN from its last.ckpt, with its "

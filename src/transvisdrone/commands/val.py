@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 from ..data.config import default_cache_dir
 from ..errors import ConfigError, DataError
+from .options import device, img_size, positive_int, probability
 from .verifier_args import add_verifier_arguments, verifier_path
 
 if TYPE_CHECKING:
@@ -24,23 +25,24 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
                    help="weights file (.safetensors; default: the weights shipped with the package)")
     p.add_argument("--data", type=Path, help="data YAML")
     p.add_argument("--split", default="test", help="split to evaluate (default test)")
-    p.add_argument("--img", type=int,
+    p.add_argument("--img", type=img_size,
                    help="longer side of the network input (default: the size the weights were trained at; "
                         "each video's own size for weights trained on native windows)")
-    p.add_argument("--every", type=int, default=4,
+    p.add_argument("--every", type=positive_int, default=4,
                    help="score every k-th frame of interest (default 4, the Dogfight protocol)")
-    p.add_argument("--conf", type=float, default=0.001, help="score threshold before NMS (default 0.001)")
-    p.add_argument("--iou", type=float, default=0.6, help="NMS IoU threshold (default 0.6)")
+    p.add_argument("--conf", type=probability, default=0.001, help="score threshold before NMS (default 0.001)")
+    p.add_argument("--iou", type=probability, default=0.6, help="NMS IoU threshold (default 0.6)")
     p.add_argument("--classes", nargs="+",
                    help="score only these classes of the model, by name or index (e.g. drone)")
-    p.add_argument("--batch", type=int, default=8, help="frames per backbone batch (default 8)")
+    p.add_argument("--batch", type=positive_int, default=8, help="frames per backbone batch (default 8)")
     p.add_argument("--augment", action="store_true",
                    help="horizontal-flip test-time augmentation (each frame and its mirror; twice the compute)")
     add_verifier_arguments(p)
-    p.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    p.add_argument("--device", type=device, default="cpu", help="cpu, cuda, cuda:N or mps (default cpu)")
     p.add_argument("--cache-dir", default=default_cache_dir(), help="decoded-frame cache folder")
-    p.add_argument("--cache-max-side", type=int, help="decode frames shrunk to this longer side, as training's "
-                   "data.cache_max_side does (reuses its cache; scores stay in source pixels; default: full size)")
+    p.add_argument("--cache-max-side", type=positive_int,
+                   help="decode frames shrunk to this longer side, as training's data.cache_max_side does (reuses "
+                        "its cache; scores stay in source pixels; default: full size)")
     p.add_argument("--out", type=Path, default=Path("runs/val"), help="output folder (default runs/val)")
     p.add_argument("--json-out", type=Path, help="also write metrics.json's contents to this file")
     p.add_argument("--predictions", type=Path,
@@ -121,9 +123,6 @@ def _evaluate(args: argparse.Namespace
     verifier = verifier_path(args, shipped_default=args.weights is None)
     args.weights = weights_or_shipped(args.weights)
     args.img = args.img or default_img_size(args.weights)
-    if args.every < 1 or args.batch < 1 or (args.img is not None and args.img < 32):
-        raise ConfigError(f"need --every >= 1, --batch >= 1, --img >= 32; got {args.every}, {args.batch},"
-                          f" {args.img}")
     spec = load_dataset_spec(args.data)
     if args.split not in spec.splits:
         raise ConfigError(f"{args.data}: no split {args.split!r}; it has {', '.join(spec.splits) or 'none'}")

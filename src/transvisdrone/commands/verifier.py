@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ..data.config import default_cache_dir
 from ..errors import ConfigError
+from .options import device, img_size, non_negative_int, positive_int, probability
 
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
@@ -19,21 +20,23 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     harvest.add_argument("--weights", type=Path, help="detector weights (default: the shipped ones)")
     harvest.add_argument("--data", type=Path, required=True, help="data YAML")
     harvest.add_argument("--split", default="train", help="split to harvest (default train)")
-    harvest.add_argument("--every", type=int, default=15, help="every k-th labelled frame (default 15)")
-    harvest.add_argument("--copies", type=int, default=2, help="jittered copies of each labelled box (default 2)")
-    harvest.add_argument("--conf", type=float, default=0.05, help="keep detections scoring at least this")
-    harvest.add_argument("--img", type=int, help="detector input size (default: the size it was trained at)")
-    harvest.add_argument("--frames", type=int, default=5, help="frames per crop clip (default 5)")
+    harvest.add_argument("--every", type=positive_int, default=15, help="every k-th labelled frame (default 15)")
+    harvest.add_argument("--copies", type=non_negative_int, default=2,
+                         help="jittered copies of each labelled box (default 2)")
+    harvest.add_argument("--conf", type=probability, default=0.05, help="keep detections scoring at least this")
+    harvest.add_argument("--img", type=img_size, help="detector input size (default: the size it was trained at)")
+    harvest.add_argument("--frames", type=positive_int, default=5, help="frames per crop clip (default 5)")
     harvest.add_argument("--cache-dir", default=None,
                          help="decoded-frame cache folder (default: decode the videos, so crops keep full detail)")
-    harvest.add_argument("--cache-max-side", type=int, help="with --cache-dir: the cache's frame size")
-    harvest.add_argument("--device", default="cpu")
+    harvest.add_argument("--cache-max-side", type=positive_int, help="with --cache-dir: the cache's frame size")
+    harvest.add_argument("--device", type=device, default="cpu", help="cpu, cuda, cuda:N or mps (default cpu)")
     harvest.add_argument("--out", type=Path, default=Path("runs/verifier/crops.npz"), help="crop set (.npz)")
     train = sub.add_parser("train", help="fit a verifier on a crop set")
     train.add_argument("crops", type=Path, help="crop set written by `verifier harvest`")
-    train.add_argument("--frames", type=int, default=5, help="frames per crop clip, at most the harvested (default 5)")
-    train.add_argument("--epochs", type=int, default=10)
-    train.add_argument("--batch", type=int, default=128)
+    train.add_argument("--frames", type=positive_int, default=5,
+                       help="frames per crop clip, at most the harvested (default 5)")
+    train.add_argument("--epochs", type=positive_int, default=10)
+    train.add_argument("--batch", type=positive_int, default=128)
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--out", type=Path, default=Path("runs/verifier/verifier.safetensors"),
                        help="verifier file (.safetensors)")
@@ -50,9 +53,6 @@ def _harvest(args: argparse.Namespace) -> None:
     from ..verifier_training import harvest_crops, save_crops
     from ..weights import default_img_size, weights_or_shipped
 
-    if args.every < 1 or args.copies < 0 or args.frames < 1:
-        raise ConfigError(f"need --every >= 1, --copies >= 0, --frames >= 1; got {args.every}, {args.copies},"
-                          f" {args.frames}")
     weights = weights_or_shipped(args.weights)
     detector = Detector.from_weights(weights, args.device)
     spec = load_dataset_spec(args.data)
@@ -72,8 +72,6 @@ def _train(args: argparse.Namespace) -> None:
     from ..verifier import VerifierConfig, save_verifier
     from ..verifier_training import fit_verifier, load_crops
 
-    if args.epochs < 1 or args.batch < 1 or args.frames < 1:
-        raise ConfigError(f"need --epochs, --batch and --frames >= 1; got {args.epochs}, {args.batch}, {args.frames}")
     crops = load_crops(args.crops)
     begin = time.perf_counter()
     model = fit_verifier(crops, VerifierConfig(num_frames=args.frames), args.epochs, args.batch, seed=args.seed,

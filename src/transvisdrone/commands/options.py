@@ -1,0 +1,101 @@
+"""Option types shared by the commands: argparse `type=` functions that refuse a bad value with one line
+(exit code 2) while the command line is parsed, before any work starts.
+
+They import nothing heavy: only `--device` with an accelerator asks PyTorch whether it is there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+
+#: The coarsest stride of every model: network inputs are multiples of it.
+MAX_STRIDE = 32
+
+_DEVICE = re.compile(r"cpu|mps|cuda(:\d+)?")
+_TRAIN_DEVICE = re.compile(r"\d+(,\d+)*")
+
+
+def _number(text: str, kind: type[int] | type[float]) -> int | float:
+    try:
+        return kind(text)
+    except ValueError:
+        noun = "an integer" if kind is int else "a number"
+        raise argparse.ArgumentTypeError(f"expected {noun}, got {text!r}") from None
+
+
+def probability(text: str) -> float:
+    """A threshold in [0, 1] (confidence, IoU)."""
+    value = _number(text, float)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {text}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1 (counts, sizes, strides)."""
+    value = _number(text, int)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text}")
+    return value
+
+
+def non_negative_int(text: str) -> int:
+    """An integer >= 0."""
+    value = _number(text, int)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """A number > 0 (frame rates, hours)."""
+    value = _number(text, float)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def img_size(text: str) -> int:
+    """A network input size in pixels, rounded up to a multiple of `MAX_STRIDE` with a one-line warning
+    (as YOLOv5's `check_img_size`)."""
+    value = positive_int(text)
+    rounded = -(-value // MAX_STRIDE) * MAX_STRIDE
+    if rounded != value:
+        print(f"WARNING image size {value} must be a multiple of max stride {MAX_STRIDE}, updating to {rounded}",
+              file=sys.stderr)
+    return rounded
+
+
+def _check_available(name: str) -> None:
+    """Refuse an accelerator that this machine's PyTorch cannot use."""
+    import torch
+
+    if name == "mps":
+        if not torch.backends.mps.is_available():
+            raise argparse.ArgumentTypeError("mps is not available on this machine (use --device cpu)")
+        return
+    if not torch.cuda.is_available():
+        raise argparse.ArgumentTypeError(f"{name}: CUDA is not available on this machine (use --device cpu)")
+    index = int(name.split(":")[1]) if ":" in name else 0
+    if index >= torch.cuda.device_count():
+        raise argparse.ArgumentTypeError(f"{name}: this machine has {torch.cuda.device_count()} CUDA device(s)")
+
+
+def device(text: str) -> str:
+    """`cpu`, `cuda`, `cuda:N` or `mps`; an accelerator must be available."""
+    if not _DEVICE.fullmatch(text):
+        raise argparse.ArgumentTypeError(f"expected cpu, cuda, cuda:N or mps, got {text!r}")
+    if text != "cpu":
+        _check_available(text)
+    return text
+
+
+def train_device(text: str) -> str:
+    """As `device`, and also CUDA device ids `0` or `0,1` (training under torchrun)."""
+    if _TRAIN_DEVICE.fullmatch(text):
+        for index in text.split(","):
+            _check_available(f"cuda:{index}")
+        return text
+    return device(text)
