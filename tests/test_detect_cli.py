@@ -87,6 +87,38 @@ def test_tracking_adds_ids_and_the_video_is_written(setup, tmp_path):
     cap.release()
 
 
+def test_tracking_writes_only_detections_at_or_above_conf(shared_data, tmp_path, capsys):
+    """On this real video the shipped detector's track dips below 0.25 in frames 22-26 (ByteTrack continues it
+    with those low-score detections): they are written only when asked for, and the track keeps its id."""
+    video = shared_data / "svanstrom" / "ir" / "IR_DRONE_001.mp4"
+    if not video.exists():
+        pytest.skip(f"real data not found: {video}")
+
+    def frames(folder, *extra):
+        assert main(["detect", str(video), "--track", "--max-frames", "30", "--out", str(folder), "--no-progress",
+                     *extra]) == 0
+        return [json.loads(line) for line in (folder / "IR_DRONE_001.jsonl").read_text().splitlines()]
+
+    default = frames(tmp_path / "default")
+    assert "detections scored >= 0.25:" in capsys.readouterr().out
+    assert min(s for e in default for s in e["scores"]) >= 0.25
+    low = frames(tmp_path / "low", "--track-low-conf", "0.1")
+    assert "detections scored >= 0.1:" in capsys.readouterr().out
+    dips = [e for e in low if any(s < 0.25 for s in e["scores"])]
+    assert dips and min(s for e in low for s in e["scores"]) >= 0.1
+    dip_ids = {i for e in dips for i in e["track_ids"]}
+    later = {i for e in default if e["frame"] > max(e["frame"] for e in dips) for i in e["track_ids"]}
+    assert dip_ids and dip_ids <= later  # the track that dipped goes on with the same id
+    assert [e["scores"] for e in default] == [[s for s in e["scores"] if s >= 0.25] for e in low]
+
+
+def test_track_low_conf_needs_track_and_at_most_conf(setup, tmp_path, capsys):
+    assert detect(setup, tmp_path, "--track-low-conf", "0.1") == 2
+    assert "--track-low-conf needs --track" in capsys.readouterr().err
+    assert detect(setup, tmp_path, "--track", "--track-low-conf", "0.3") == 2
+    assert "--track-low-conf 0.3 must be at most --conf 0.25" in capsys.readouterr().err
+
+
 def test_frame_folder_and_max_frames(setup, tmp_path):
     folder = tmp_path / "frames"
     folder.mkdir()

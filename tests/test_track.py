@@ -63,3 +63,32 @@ def test_tracks_are_dropped_after_max_lost_frames():
 def test_iou_matrix():
     iou = iou_matrix(np.array([box(0, 0, 10)]), np.array([box(0, 0, 10), box(5, 0, 10), box(50, 50)]))
     np.testing.assert_allclose(iou, [[1.0, 50 / 150, 0.0]])
+
+
+class _ScriptedEngine:
+    """Stands in for a `StreamingDetector`: returns the given detections frame by frame."""
+
+    def __init__(self, frames: list[Detections]) -> None:
+        self.frames = iter(frames)
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, image: np.ndarray) -> Detections:
+        return next(self.frames)
+
+
+def test_stream_yields_only_detections_at_or_above_conf_and_a_dip_keeps_its_track():
+    from transvisdrone.sources import ArraySource
+    from transvisdrone.stream import stream_frames
+
+    scores = [0.9, 0.9, 0.9, 0.15, 0.9, 0.9]  # frame 3 dips below conf: a low-score continuation
+    script = [dets([box(10 + 3 * f, 10), box(300, 300)], [s, 0.12]) for f, s in enumerate(scores)]
+    images = [np.zeros((8, 8, 3), np.uint8)] * len(scores)
+    tracker = ByteTracker.for_threshold(0.25)
+    results = list(stream_frames(_ScriptedEngine(script), ArraySource(images), tracker))
+    assert all((r.detections.scores >= 0.25).all() for r in results)
+    assert [r.track_ids.tolist() for r in results] == [[1], [1], [1], [], [1], [1]]  # the same id after the dip
+    low = list(stream_frames(_ScriptedEngine(script), ArraySource(images), ByteTracker.for_threshold(0.25), 0.1))
+    assert low[3].track_ids.tolist() == [1] and low[3].detections.scores.tolist() == [np.float32(0.15)]
+    assert all(len(r.detections) == 1 for r in low)  # the unrelated low box never continued a track

@@ -129,7 +129,9 @@ class Detector:
         Args:
             source: Video file, frame folder or glob, camera index, stream URL, or BGR frames.
             img_size, conf, iou, max_detections, classes, augment: As for `predict`.
-            track: Link detections into tracks (`track.ByteTracker`); results then carry track ids.
+            track: Link detections into tracks (`track.ByteTracker`); results then carry track ids. Only
+                detections scored at least `conf` are yielded; lower ones (down to min(0.1, conf)) still
+                continue their tracks.
             cache_layers: Causal models: cache every temporal layer (faster, not the clip model exactly).
 
         Yields:

@@ -243,8 +243,8 @@ class FrameResult:
     image: np.ndarray
 
 
-def stream_frames(engine: StreamingDetector, source: Iterable[SourceFrame],
-                  tracker: ByteTracker | None = None) -> Iterator[FrameResult]:
+def stream_frames(engine: StreamingDetector, source: Iterable[SourceFrame], tracker: ByteTracker | None = None,
+                  min_score: float | None = None) -> Iterator[FrameResult]:
     """Run a single-stream engine over a source of `sources.SourceFrame`s, optionally tracking.
 
     Args:
@@ -252,6 +252,8 @@ def stream_frames(engine: StreamingDetector, source: Iterable[SourceFrame],
             low-score detections that continue a track).
         source: An opened source (`sources.open_source`), iterated once.
         tracker: A `track.ByteTracker` or None.
+        min_score: When tracking, the lowest score yielded; None: the tracker's high threshold (the
+            user's `conf`). Detections below it still continue their tracks, unseen.
     """
     engine.reset()
     for item in source:
@@ -259,4 +261,7 @@ def stream_frames(engine: StreamingDetector, source: Iterable[SourceFrame],
         track_ids = None
         if tracker is not None:
             detections, track_ids = tracker.update(detections, item.index)
+            keep = detections.scores >= (tracker.high if min_score is None else min_score)
+            detections = Detections(detections.boxes_xyxy[keep], detections.scores[keep], detections.classes[keep])
+            track_ids = track_ids[keep]
         yield FrameResult(item.index, item.name, detections, track_ids, item.image)

@@ -121,10 +121,11 @@ class ByteTracker:
         self.started = False
 
     @classmethod
-    def for_threshold(cls, conf: float) -> ByteTracker:
+    def for_threshold(cls, conf: float, low: float | None = None) -> ByteTracker:
         """ByteTrack's settings around a detector score threshold `conf`: high = conf, new tracks from
-        conf + 0.1, low-score detections down to min(0.1, conf) continue tracks."""
-        return cls(high_threshold=conf, low_threshold=min(0.1, conf), new_track_threshold=conf + 0.1)
+        conf + 0.1, low-score detections down to `low` (default min(0.1, conf)) continue tracks."""
+        return cls(high_threshold=conf, low_threshold=min(0.1, conf) if low is None else min(low, conf),
+                   new_track_threshold=conf + 0.1)
 
     def _associate(self, tracks: list[Track], boxes: np.ndarray, min_iou: float,
                    frame: int) -> tuple[dict[int, int], list[Track], list[int]]:

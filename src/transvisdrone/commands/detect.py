@@ -34,7 +34,12 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--out", default="runs/detect", help="output folder (default runs/detect)")
     p.add_argument("--format", choices=FORMATS, default="jsonl", help="detections file format (default jsonl)")
     p.add_argument("--save-video", action="store_true", help="also write <out>/<source>.mp4 with boxes drawn")
-    p.add_argument("--track", action="store_true", help="link detections into tracks (ByteTrack-style)")
+    p.add_argument("--track", action="store_true",
+                   help="link detections into tracks (ByteTrack-style; detections down to min(0.1, --conf) keep "
+                        "tracks alive but only those at or above --conf are written)")
+    p.add_argument("--track-low-conf", type=probability, metavar="CONF",
+                   help="with --track, also write the low-score detections scored at least CONF (below --conf) "
+                        "that continue a track")
     p.add_argument("--device", type=device, default="cpu", help="cpu, cuda, cuda:N or mps (default cpu)")
     p.add_argument("--backend", choices=("torch", "onnxruntime"), default="torch",
                    help="run the PyTorch weights or an ONNX export (default torch)")
@@ -79,6 +84,19 @@ def _engine(args: argparse.Namespace, conf: float) -> tuple[StreamingDetector, l
     return engine, cfg.names
 
 
+def _written_threshold(args: argparse.Namespace) -> float:
+    """The lowest score written: `--conf`, or `--track-low-conf` (checked against `--track` and `--conf`)."""
+    from ..errors import ConfigError
+
+    if args.track_low_conf is None:
+        return args.conf
+    if not args.track:
+        raise ConfigError("--track-low-conf needs --track")
+    if args.track_low_conf > args.conf:
+        raise ConfigError(f"--track-low-conf {args.track_low_conf:g} must be at most --conf {args.conf:g}")
+    return args.track_low_conf
+
+
 def run(args: argparse.Namespace) -> int:
     from itertools import islice
 
@@ -90,7 +108,8 @@ def run(args: argparse.Namespace) -> int:
     from ..stream import stream_frames
     from ..track import ByteTracker
 
-    tracker = ByteTracker.for_threshold(args.conf) if args.track else None
+    written = _written_threshold(args)
+    tracker = ByteTracker.for_threshold(args.conf, args.track_low_conf) if args.track else None
     engine, names = _engine(args, tracker.low if tracker else args.conf)
     source = open_source(args.source)
     out = Path(args.out)
@@ -100,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     bar = tqdm(total=total, unit="frame", desc=source.name, disable=args.no_progress, file=sys.stderr)
     count, start, interrupted = 0, time.perf_counter(), False
     try:
-        for result in islice(stream_frames(engine, source, tracker), args.max_frames):
+        for result in islice(stream_frames(engine, source, tracker, written), args.max_frames):
             writer.write(result)
             if video is not None:
                 video.write(result)
@@ -119,6 +138,6 @@ def run(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     dropped = f", {source.dropped} dropped" if source.live else ""
     print(f"{source.name}: {count} frames in {elapsed:.1f} s ({count / max(elapsed, 1e-9):.1f} FPS{dropped})"
-          f"{' (interrupted)' if interrupted else ''}; detections: {writer.path}"
+          f"{' (interrupted)' if interrupted else ''}; detections scored >= {written:g}: {writer.path}"
           + (f"; video: {video.path}" if video is not None else ""))
     return 130 if interrupted and not source.live else 0
