@@ -74,10 +74,9 @@ def _run(cfg: BenchConfig, log: Callable[[str], None]) -> dict[str, object]:
     cfg.frames = -(-cfg.frames // t) * t
     frames = synthetic_frames(2 * t, cfg.img_size, cfg.seed)
     with tempfile.TemporaryDirectory() as workdir:
-        modes = build_modes(cfg, workdir)
-        skipped = [name for name in cfg.modes if name not in {m.name for m in modes}]
-        if skipped:
-            log(f"skipped (not available on {cfg.device}): {', '.join(skipped)}")
+        modes, skipped = build_modes(cfg, workdir)
+        for name, why in skipped.items():
+            log(f"{name} mode skipped: {why}")
         gflops = {}
         for mode in modes:
             for i in range(-(-cfg.warmup // t) * t):
@@ -97,7 +96,7 @@ def _run(cfg: BenchConfig, log: Callable[[str], None]) -> dict[str, object]:
     report = {name: {**_summary(m, cfg), "gflops_per_frame": gflops[name]}
               for name, m in ((m.name, m) for m in modes)}
     return {"config": {k: v for k, v in cfg.__dict__.items()}, "modes": report, "ratios": _ratios(report),
-            "skipped": skipped, "device": _device_name(cfg.device), "torch": torch.__version__,
+            "skipped": list(skipped), "device": _device_name(cfg.device), "torch": torch.__version__,
             "threads": torch.get_num_threads(), "cpu_count": os.cpu_count()}
 
 

@@ -52,6 +52,10 @@ def synthetic_frames(count: int, size: int, seed: int = 0) -> list[np.ndarray]:
     return frames
 
 
+class ModeUnavailable(Exception):
+    """A mode this install or device cannot run; the message says why, and how to enable it."""
+
+
 @dataclass
 class Mode:
     """A benchmark mode: `step(frame)` feeds one frame to every stream; `frames_per_result` is 1 or T."""
@@ -155,9 +159,9 @@ def _clip_mode(name: str, model: TransVisDrone, cfg: BenchConfig, sliding: bool)
     return Mode(name, step, stages.timings, 1 if sliding else t)
 
 
-def build_modes(cfg: BenchConfig, workdir: str) -> list[Mode]:
-    """The modes `cfg` names (plus `streaming_tdim<D>` with `temporal_dim`) that this machine can run;
-    `workdir` takes ONNX files."""
+def build_modes(cfg: BenchConfig, workdir: str) -> tuple[list[Mode], dict[str, str]]:
+    """The modes `cfg` names (plus `streaming_tdim<D>` with `temporal_dim`) that this machine can run, and
+    {name: why not} for those it cannot; `workdir` takes ONNX files."""
     t, b = cfg.num_frames, cfg.batch
     kw = {"num_streams": b, "img_size": cfg.img_size, "square": True, "profile": True}
     model = bench_model(cfg, t)
@@ -177,22 +181,31 @@ def build_modes(cfg: BenchConfig, workdir: str) -> list[Mode]:
         "non_overlapping_kernels": lambda: _clip_mode("non_overlapping_kernels", model, cfg, sliding=False),
         "onnxruntime": lambda: _onnx_mode(model, cfg, workdir, kw),
     }
-    modes = [mode for mode in (makers[name]() for name in cfg.modes) if mode is not None]
+    modes, skipped = [], {}
+    for name in cfg.modes:
+        try:
+            modes.append(makers[name]())
+        except ModeUnavailable as why:
+            skipped[name] = str(why)
     if cfg.temporal_dim:
         engine = StreamingDetector.from_model(bench_model(cfg, t, temporal_dim=cfg.temporal_dim), **kw)
         modes.append(_engine_mode(f"streaming_tdim{cfg.temporal_dim}", engine, b))
-    return modes
+    return modes, skipped
 
 
-def _onnx_mode(model: TransVisDrone, cfg: BenchConfig, workdir: str, kw: dict) -> Mode | None:
-    """The onnxruntime mode, or None where onnxruntime has no provider for the device."""
-    import onnxruntime as ort
+def _onnx_mode(model: TransVisDrone, cfg: BenchConfig, workdir: str, kw: dict) -> Mode:
+    """The onnxruntime mode; `ModeUnavailable` without the export extra or a provider for the device."""
+    try:
+        import onnx  # noqa: F401  (the export writes the graphs with it)
+        import onnxruntime as ort
+    except ImportError as err:
+        raise ModeUnavailable(f"{err.name} is not installed (pip install 'transvisdrone[export]')") from None
 
     from .export import export_onnx
     from .stream_onnx import OnnxStreamBackend
 
     if cfg.device.startswith("cuda") and "CUDAExecutionProvider" not in ort.get_available_providers():
-        return None
+        raise ModeUnavailable(f"onnxruntime has no CUDA provider for {cfg.device} (pip install onnxruntime-gpu)")
 
     manifest = export_onnx(model, workdir, img_size=cfg.img_size, half=cfg.half, dynamic_batch=cfg.batch > 1)
     engine = StreamingDetector(OnnxStreamBackend(manifest, cfg.device, threads=torch.get_num_threads()), **kw)

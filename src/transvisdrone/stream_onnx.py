@@ -52,7 +52,10 @@ class OnnxStreamBackend:
     """
 
     def __init__(self, manifest: str | Path, device: str = "cpu", stride: int = 1, threads: int | None = None) -> None:
-        import onnxruntime as ort
+        try:
+            import onnxruntime as ort
+        except ImportError:
+            raise ConfigError("--backend onnxruntime needs onnxruntime: pip install 'transvisdrone[export]'") from None
 
         folder, info = read_manifest(manifest)
         self.cfg = from_dict(ModelConfig, info["model_config"])
