@@ -38,4 +38,5 @@ def test_benchmark_command_writes_json(tmp_path, capsys):
     report = json.loads(out.read_text())
     assert set(report["modes"]) == {"yolov5", "streaming"}
     assert report["command"].startswith("transvisdrone benchmark --model n --frames 2 --img 64")
-    assert "streaming" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert "streaming" in captured.out and "frame/s" in captured.err  # the progress bar

@@ -91,8 +91,9 @@ def test_errors_exit_2_with_one_line(tmp_path, capsys):
 
 def test_demo_scores_the_shipped_detector_on_a_generated_clip(tmp_path, capsys):
     assert main(["demo", "--frames", "8", "--out", str(tmp_path)]) == 0
-    out = capsys.readouterr().out
-    assert "frames/s" in out and "AP50" in out
+    captured = capsys.readouterr()
+    assert "frames/s" in captured.out and "AP50" in captured.out
+    assert "8/8" in captured.err and "frame/s" in captured.err  # the progress bar
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["frames"] == 8 and summary["targets"] > 0 and 0.0 <= summary["ap50"] <= 1.0
     assert (tmp_path / "generated.mp4").stat().st_size > 0

@@ -26,7 +26,7 @@ def test_benchmark_skips_the_onnxruntime_mode_with_a_note(no_onnxruntime):
 
 def test_benchmark_command_runs_to_its_table_without_onnxruntime(no_onnxruntime, capsys):
     assert main(["benchmark", "--model", "n", "--frames", "2", "--img", "64", "--repeats", "1", "--repeat-frames",
-                 "2", "--warmup", "1", "--modes", "yolov5", "onnxruntime"]) == 0
+                 "2", "--warmup", "1", "--modes", "yolov5", "onnxruntime", "--no-progress"]) == 0
     captured = capsys.readouterr()
     assert f"onnxruntime mode skipped: onnxruntime is not installed ({HINT})" in captured.err
     assert "yolov5" in captured.out

@@ -82,12 +82,14 @@ def test_the_verifier_command_harvests_trains_and_the_detector_uses_it(synth_yam
     save_weights(model, weights)
     crops = tmp_path / "crops.npz"
     assert main(["verifier", "harvest", "--weights", str(weights), "--data", str(synth_yaml), "--every", "4",
-                 "--img", "128", "--frames", "3", "--out", str(crops), "--no-progress"]) == 0
+                 "--img", "128", "--frames", "3", "--out", str(crops)]) == 0
     harvested = load_crops(crops)
     assert harvested.crops.shape[1:] == (3, 40, 40, 3)
     assert (harvested.scores < 0).sum() > 0 and (harvested.scores >= 0.05).sum() > 0  # boxes and detections
     assert harvested.labels[harvested.scores < 0].all()
-    assert list(harvested.names) and "crop clips" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert list(harvested.names) and "crop clips" in captured.out
+    assert "frame/s" in captured.err  # the progress bar counts scored frames
     verifier = tmp_path / "verifier.safetensors"
     assert main(["verifier", "train", str(crops), "--frames", "3", "--epochs", "1", "--out", str(verifier),
                  "--no-progress"]) == 0

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import statistics
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -21,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode, sdpa_flop_count
+from tqdm import tqdm
 
 from .bench_config import BenchConfig
 from .bench_modes import Mode, bench_model, build_modes, synthetic_frames
@@ -58,29 +60,33 @@ def _summary(mode: Mode, cfg: BenchConfig) -> dict[str, object]:
             "cpu_ms_per_frame": round(cpu_ms, 2)}
 
 
-def run_benchmark(cfg: BenchConfig, log: Callable[[str], None] = print) -> dict[str, object]:
-    """Measure every mode of `cfg`; returns the JSON-ready report (`modes`, `ratios`, `config`)."""
+def run_benchmark(cfg: BenchConfig, log: Callable[[str], None] = print, progress: bool = False) -> dict[str, object]:
+    """Measure every mode of `cfg`, with a progress bar over the frames fed to the modes where `progress`;
+    returns the JSON-ready report (`modes`, `ratios`, `config`)."""
     threads = torch.get_num_threads()
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     try:
-        return _run(cfg, log)
+        return _run(cfg, log, progress)
     finally:
         torch.set_num_threads(threads)
 
 
-def _run(cfg: BenchConfig, log: Callable[[str], None]) -> dict[str, object]:
+def _run(cfg: BenchConfig, log: Callable[[str], None], progress: bool) -> dict[str, object]:
     t = cfg.num_frames
-    cfg.frames = -(-cfg.frames // t) * t
+    cfg.frames, warmup = -(-cfg.frames // t) * t, -(-cfg.warmup // t) * t
     frames = synthetic_frames(2 * t, cfg.img_size, cfg.seed)
     with tempfile.TemporaryDirectory() as workdir:
         modes, skipped = build_modes(cfg, workdir)
         for name, why in skipped.items():
             log(f"{name} mode skipped: {why}")
+        bar = tqdm(total=cfg.batch * len(modes) * (warmup + cfg.repeats * cfg.frames), unit="frame",
+                   disable=not progress, file=sys.stderr)
         gflops = {}
         for mode in modes:
-            for i in range(-(-cfg.warmup // t) * t):
+            for i in range(warmup):
                 mode.step(frames[i % len(frames)])
+                bar.update(cfg.batch)
             gflops[mode.name] = _gflops(mode, frames[0], cfg.batch)
             mode.timings.update(dict.fromkeys(mode.timings, 0.0))
         for r in range(cfg.repeats):
@@ -88,11 +94,14 @@ def _run(cfg: BenchConfig, log: Callable[[str], None]) -> dict[str, object]:
                 before, start, cpu = dict(mode.timings), time.perf_counter(), time.process_time()
                 for i in range(cfg.frames):
                     mode.step(frames[i % len(frames)])
+                    bar.update(cfg.batch)
                 mode.times.append(time.perf_counter() - start)
                 mode.cpu_times.append(time.process_time() - cpu)
                 mode.splits.append({k: v - before[k] for k, v in mode.timings.items()})
-            log(f"repeat {r + 1}/{cfg.repeats}: " + ", ".join(f"{m.name} {cfg.batch * cfg.frames / m.times[-1]:.2f}"
-                                                             for m in modes) + " fps")
+            with bar.external_write_mode(file=sys.stderr):
+                log(f"repeat {r + 1}/{cfg.repeats}: " + ", ".join(f"{m.name} {cfg.batch * cfg.frames / m.times[-1]:.2f}"
+                                                                 for m in modes) + " fps")
+        bar.close()
     report = {name: {**_summary(m, cfg), "gflops_per_frame": gflops[name]}
               for name, m in ((m.name, m) for m in modes)}
     return {"config": {k: v for k, v in cfg.__dict__.items()}, "modes": report, "ratios": _ratios(report),

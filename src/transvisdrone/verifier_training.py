@@ -80,15 +80,17 @@ def harvest_crops(detector: Detector, videos: Sequence[Video], cfg: VerifierConf
         img_size: The detector's input size (None: each video at its own size).
         classes: Keep detections of these classes only (None: all).
         seed: Of the jitter.
-        progress: Show a progress bar over the videos.
+        progress: Show a progress bar over the scored frames.
     """
     alone = Detector(detector.model, detector.device)
     settings = EvalSettings(img_size=img_size, conf=conf, classes=classes)
     rng = np.random.default_rng(seed)
     parts: dict[str, list[np.ndarray]] = {f.name: [] for f in fields(CropSet) if f.name != "names"}
-    for v, video in enumerate(tqdm(videos, unit="video", disable=not progress)):
-        frames = scored_frames(video, every)
-        detections, _ = detect_video(alone, video, frames, settings)
+    plan = [scored_frames(video, every) for video in videos]
+    bar = tqdm(total=sum(len(frames) for frames in plan), unit="frame", disable=not progress)
+    for v, (video, frames) in enumerate(zip(videos, plan, strict=True)):
+        bar.set_description(f"video {v + 1}/{len(videos)} {video.name}")
+        detections, _ = detect_video(alone, video, frames, settings, bar.update)
         for frame, det in zip(frames, detections, strict=True):
             truth = video.boxes(frame)[0]
             iou = iou_matrix(det.boxes_xyxy, truth).max(1) if len(truth) else np.zeros(len(det.boxes_xyxy))
@@ -103,6 +105,7 @@ def harvest_crops(detector: Detector, videos: Sequence[Video], cfg: VerifierConf
             parts["scores"].append(np.concatenate([det.scores[keep], np.full(len(truth) * copies, -1.0)])
                                    .astype(np.float32))
             parts["video"].append(np.full(len(boxes), v, np.int32))
+    bar.close()
     if not parts["crops"]:
         raise DataError("no detection and no labelled box on the scored frames: nothing to train a verifier on")
     return CropSet(**{k: np.concatenate(p) for k, p in parts.items()}, names=np.array([v.name for v in videos]))

@@ -34,6 +34,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--rss-frames", type=non_negative_int, default=0,
                    help="then stream this many synthetic frames (with tracking and a jsonl writer) and record RSS")
     p.add_argument("--json-out", default=None, help="write the report as JSON here")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
@@ -62,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
                       device=args.device, half=args.half, repeats=args.repeats, frames=args.repeat_frames,
                       warmup=args.warmup, temporal_dim=args.temporal_dim, modes=tuple(args.modes),
                       threads=args.threads)
-    report = run_benchmark(cfg, log=lambda line: print(line, file=sys.stderr))
+    report = run_benchmark(cfg, log=lambda line: print(line, file=sys.stderr), progress=not args.no_progress)
     report["command"] = _command(args)
     print(format_table(report))
     if args.rss_frames:

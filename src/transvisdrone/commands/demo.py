@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -26,6 +27,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--seed", type=int, default=2026, help="seed of the generated clip")
     p.add_argument("--device", type=device, default="cpu", help="cpu, cuda, cuda:N or mps (default cpu)")
     add_verifier_arguments(p)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
@@ -39,10 +41,13 @@ def generated_clip(frames: int, seed: int):
 
 
 def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
     from ..api import Detector
     from ..metrics import FramePredictions, FrameTruth, evaluate
     from ..outputs import open_writer
     from ..outputs_video import AnnotatedVideo
+    from ..sources import open_source
     from ..weights import default_img_size, shipped_weights, synthetic_demo_weights
 
     # The real-video weights do not know the generated clip's rendered drones (out of their domain),
@@ -54,13 +59,15 @@ def run(args: argparse.Namespace) -> int:
     img = args.img or default_img_size(weights)
     truth_boxes = None
     if args.source is None:
-        source, truth_boxes = generated_clip(args.frames, args.seed)
+        frames, truth_boxes = generated_clip(args.frames, args.seed)
+        source = open_source(frames)
     else:
-        source = int(args.source) if args.source.isdigit() else args.source
+        source = open_source(args.source)
     out = Path(args.out)
     name = "generated" if args.source is None else Path(str(args.source)).stem or "source"
     video = AnnotatedVideo(out / f"{name}.mp4", 30.0, detector.cfg.names)
     writer = open_writer("jsonl", out, name, detector.cfg.names)
+    bar = tqdm(total=source.num_frames, unit="frame", desc=name, disable=args.no_progress, file=sys.stderr)
     predictions, start, count = [], time.perf_counter(), 0
     try:
         for result in detector.stream(source, img_size=img, conf=args.conf, track=True):
@@ -69,7 +76,9 @@ def run(args: argparse.Namespace) -> int:
             det = result.detections
             predictions.append(FramePredictions(name, result.index, det.boxes_xyxy, det.scores, det.classes))
             count += 1
+            bar.update(1)
     finally:
+        bar.close()
         video.close()
         writer.close()
     elapsed = time.perf_counter() - start
