@@ -28,6 +28,7 @@ import numpy as np
 import torch
 
 from .api import frame_to_tensor
+from .bench_config import BenchConfig
 from .config import ModelConfig, TemporalConfig
 from .data.letterbox import letterbox_params
 from .models import TransVisDrone, build_model
@@ -35,29 +36,6 @@ from .postprocess import postprocess
 from .stream import STAGES, StreamingDetector, TorchStreamBackend
 from .stream_cache import Ring
 from .stream_temporal import all_frames_block, newest_frame_block, plan_block
-
-MODES = ("yolov5", "naive_sliding", "naive_sliding_kernels", "streaming", "streaming_uncached", "streaming_causal",
-         "streaming_causal_cached", "non_overlapping", "non_overlapping_kernels", "onnxruntime")
-
-
-@dataclass
-class BenchConfig:
-    """What to measure. `frames` per repeat is rounded up to a multiple of T."""
-
-    scale: str = "s"
-    num_frames: int = 5
-    img_size: int = 640
-    batch: int = 1
-    device: str = "cpu"
-    half: bool = False
-    repeats: int = 5
-    frames: int = 10
-    warmup: int = 5
-    temporal_dim: int | None = None
-    modes: tuple[str, ...] = MODES
-    seed: int = 0
-    width_multiple: float | None = None  # overrides the scale's width (small test models)
-    threads: int | None = None  # CPU threads for PyTorch and onnxruntime; None keeps PyTorch's default
 
 
 def synthetic_frames(count: int, size: int, seed: int = 0) -> list[np.ndarray]:
@@ -72,6 +50,10 @@ def synthetic_frames(count: int, size: int, seed: int = 0) -> list[np.ndarray]:
             frame[y:y + 8, x:x + 8] = 30
         frames.append(frame)
     return frames
+
+
+class ModeUnavailable(Exception):
+    """A mode this install or device cannot run; the message says why, and how to enable it."""
 
 
 @dataclass
@@ -177,9 +159,9 @@ def _clip_mode(name: str, model: TransVisDrone, cfg: BenchConfig, sliding: bool)
     return Mode(name, step, stages.timings, 1 if sliding else t)
 
 
-def build_modes(cfg: BenchConfig, workdir: str) -> list[Mode]:
-    """The modes `cfg` names (plus `streaming_tdim<D>` with `temporal_dim`) that this machine can run;
-    `workdir` takes ONNX files."""
+def build_modes(cfg: BenchConfig, workdir: str) -> tuple[list[Mode], dict[str, str]]:
+    """The modes `cfg` names (plus `streaming_tdim<D>` with `temporal_dim`) that this machine can run, and
+    {name: why not} for those it cannot; `workdir` takes ONNX files."""
     t, b = cfg.num_frames, cfg.batch
     kw = {"num_streams": b, "img_size": cfg.img_size, "square": True, "profile": True}
     model = bench_model(cfg, t)
@@ -199,22 +181,31 @@ def build_modes(cfg: BenchConfig, workdir: str) -> list[Mode]:
         "non_overlapping_kernels": lambda: _clip_mode("non_overlapping_kernels", model, cfg, sliding=False),
         "onnxruntime": lambda: _onnx_mode(model, cfg, workdir, kw),
     }
-    modes = [mode for mode in (makers[name]() for name in cfg.modes) if mode is not None]
+    modes, skipped = [], {}
+    for name in cfg.modes:
+        try:
+            modes.append(makers[name]())
+        except ModeUnavailable as why:
+            skipped[name] = str(why)
     if cfg.temporal_dim:
         engine = StreamingDetector.from_model(bench_model(cfg, t, temporal_dim=cfg.temporal_dim), **kw)
         modes.append(_engine_mode(f"streaming_tdim{cfg.temporal_dim}", engine, b))
-    return modes
+    return modes, skipped
 
 
-def _onnx_mode(model: TransVisDrone, cfg: BenchConfig, workdir: str, kw: dict) -> Mode | None:
-    """The onnxruntime mode, or None where onnxruntime has no provider for the device."""
-    import onnxruntime as ort
+def _onnx_mode(model: TransVisDrone, cfg: BenchConfig, workdir: str, kw: dict) -> Mode:
+    """The onnxruntime mode; `ModeUnavailable` without the export extra or a provider for the device."""
+    try:
+        import onnx  # noqa: F401  (the export writes the graphs with it)
+        import onnxruntime as ort
+    except ImportError as err:
+        raise ModeUnavailable(f"{err.name} is not installed (pip install 'transvisdrone[export]')") from None
 
     from .export import export_onnx
     from .stream_onnx import OnnxStreamBackend
 
     if cfg.device.startswith("cuda") and "CUDAExecutionProvider" not in ort.get_available_providers():
-        return None
+        raise ModeUnavailable(f"onnxruntime has no CUDA provider for {cfg.device} (pip install onnxruntime-gpu)")
 
     manifest = export_onnx(model, workdir, img_size=cfg.img_size, half=cfg.half, dynamic_batch=cfg.batch > 1)
     engine = StreamingDetector(OnnxStreamBackend(manifest, cfg.device, threads=torch.get_num_threads()), **kw)

@@ -7,27 +7,14 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import cv2
-import numpy as np
+from ..data.config import default_cache_dir
+from ..data.dataset_yaml import SPLITS
+from .options import img_size, non_negative_int, positive_int, probability
 
-from ..data.config import DataConfig, default_cache_dir
-from ..data.dataset import ClipDataset, build_dataset, build_loader
-from ..data.dataset_yaml import SPLITS, load_dataset_spec
-from ..data.hard_negatives import mine_hard_negatives, with_neighbours, write_hard_negatives
-from ..data.inspection import (
-    SIZE_BINS,
-    loader_throughput,
-    missing_frames,
-    render_clip,
-    render_frame,
-    split_stats,
-)
-from ..data.issues import Issues
-from ..data.sources import load_split
-from ..data.video import Video
-from ..errors import ConfigError, DataError
-from ..predictions_file import read_predictions_file
+if TYPE_CHECKING:
+    from ..data.video import Video
 
 _COLUMNS = (
     "videos",
@@ -42,7 +29,8 @@ _COLUMNS = (
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(
-        name, help="check a data YAML or draw its boxes", description=__doc__.split("\n")[0]
+        name, help="check a data YAML, draw its boxes, time its loader or list hard negatives",
+        description=__doc__.split("\n")[0]
     )
     sub = p.add_subparsers(dest="data_command", metavar="ACTION", required=True)
     check = sub.add_parser("check", help="validate every file and print per-split statistics")
@@ -53,15 +41,15 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     )
     show.add_argument("data", help="data YAML")
     show.add_argument("--video", required=True, help="video name (e.g. ir/IR_DRONE_001) or file stem")
-    show.add_argument("--frame", type=int, required=True, help="0-based frame index")
+    show.add_argument("--frame", type=non_negative_int, required=True, help="0-based frame index")
     show.add_argument(
         "--split", choices=SPLITS, help="split to look in (default: the first holding the video)"
     )
     show.add_argument(
         "--clip", action="store_true", help="draw the clip ending at the frame, augmented for training"
     )
-    show.add_argument("--num-frames", type=int, default=5, help="clip length T (default 5)")
-    show.add_argument("--img-size", type=int, default=640, help="input size of the clip frames (default 640)")
+    show.add_argument("--num-frames", type=positive_int, default=5, help="clip length T (default 5)")
+    show.add_argument("--img-size", type=img_size, default=640, help="input size of the clip frames (default 640)")
     show.add_argument(
         "--no-augment", action="store_true", help="with --clip: letterbox only, as in evaluation"
     )
@@ -73,30 +61,32 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     bench.add_argument(
         "--eval", action="store_true", help="evaluation walk (letterbox only) instead of training"
     )
-    bench.add_argument("--num-frames", type=int, default=5, help="clip length T (default 5)")
-    bench.add_argument("--img-size", type=int, default=640, help="input size (default 640)")
-    bench.add_argument("--workers", type=int, default=2, help="loader worker processes (default 2)")
-    bench.add_argument("--batch", type=int, default=4, help="clips per batch (default 4)")
-    bench.add_argument("--batches", type=int, default=25, help="batches timed after 2 warm-up batches")
+    bench.add_argument("--num-frames", type=positive_int, default=5, help="clip length T (default 5)")
+    bench.add_argument("--img-size", type=img_size, default=640, help="input size (default 640)")
+    bench.add_argument("--workers", type=non_negative_int, default=2, help="loader worker processes (default 2)")
+    bench.add_argument("--batch", type=positive_int, default=4, help="clips per batch (default 4)")
+    bench.add_argument("--batches", type=positive_int, default=25, help="batches timed after 2 warm-up batches")
     bench.add_argument("--json", action="store_true", help="print the result as JSON")
     hard = sub.add_parser(
         "hard-negatives", help="list the target-free frames of a predictions file that a detector fired on, "
         "for training's data.hard_negatives"
     )
     hard.add_argument("predictions", help="predictions.json written by `transvisdrone val` (e.g. --split train)")
-    hard.add_argument("--conf", type=float, default=0.1, help="a frame is hard if a detection scores at least "
+    hard.add_argument("--conf", type=probability, default=0.1, help="a frame is hard if a detection scores at least "
                       "this (default 0.1)")
-    hard.add_argument("--radius", type=int, default=0, help="also list the frames within this many frames of "
-                      "each hard frame (default 0)")
+    hard.add_argument("--radius", type=non_negative_int, default=0,
+                      help="also list the frames within this many frames of each hard frame (default 0)")
     hard.add_argument("--out", default="hard_negatives.csv", help="output CSV (default hard_negatives.csv)")
     for q in (check, show, bench):
         q.add_argument("--cache-dir", default=default_cache_dir(), help="decoded-frame cache folder")
-        q.add_argument("--cache-max-side", type=int, help="decode frames shrunk to this longer side, as "
+        q.add_argument("--cache-max-side", type=positive_int, help="decode frames shrunk to this longer side, as "
                        "training's data.cache_max_side does (reuses its cache; default: full size)")
     p.set_defaults(func=run)
 
 
 def _table(stats: dict[str, dict]) -> str:
+    from ..data.inspection import SIZE_BINS
+
     head = ["split", *(c.replace("_frames", "").replace("_boxes", "") for c in _COLUMNS), *SIZE_BINS]
     rows = [head] + [
         [split, *(str(s[c]) for c in _COLUMNS), *(str(s["box_sizes"][b]) for b in SIZE_BINS)]
@@ -108,6 +98,11 @@ def _table(stats: dict[str, dict]) -> str:
 
 
 def _check(args: argparse.Namespace) -> int:
+    from ..data.dataset_yaml import load_dataset_spec
+    from ..data.inspection import missing_frames, split_stats
+    from ..data.issues import Issues
+    from ..data.sources import load_split
+
     spec = load_dataset_spec(args.data)
     issues = Issues("skip")  # report every problem, not only the first
     stats = {}
@@ -126,6 +121,10 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _find(args: argparse.Namespace) -> tuple[Video, list[Video]]:
+    from ..data.dataset_yaml import load_dataset_spec
+    from ..data.sources import load_split
+    from ..errors import DataError
+
     spec = load_dataset_spec(args.data)
     for split in [args.split] if args.split else [s for s in SPLITS if spec.splits[s]]:
         videos = load_split(spec, split, args.cache_dir, cache_max_side=args.cache_max_side)
@@ -136,6 +135,14 @@ def _find(args: argparse.Namespace) -> tuple[Video, list[Video]]:
 
 
 def _show(args: argparse.Namespace) -> int:
+    import cv2
+    import numpy as np
+
+    from ..data.config import DataConfig
+    from ..data.dataset import ClipDataset
+    from ..data.inspection import render_clip, render_frame
+    from ..errors import ConfigError, DataError
+
     video, videos = _find(args)
     if not 0 <= args.frame < video.num_frames:
         raise DataError(
@@ -162,6 +169,10 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    from ..data.config import DataConfig
+    from ..data.dataset import build_dataset, build_loader
+    from ..data.inspection import loader_throughput
+
     cfg = DataConfig(img_size=args.img_size, num_frames=args.num_frames, cache_dir=args.cache_dir,
                      cache_max_side=args.cache_max_side)
     dataset = build_dataset(args.data, args.split, cfg, train=not args.eval)
@@ -187,6 +198,9 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _hard_negatives(args: argparse.Namespace) -> int:
+    from ..data.hard_negatives import mine_hard_negatives, with_neighbours, write_hard_negatives
+    from ..predictions_file import read_predictions_file
+
     predictions = read_predictions_file(args.predictions)
     hard = mine_hard_negatives(predictions, args.conf)
     rows = with_neighbours(hard, args.radius)

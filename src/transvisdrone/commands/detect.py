@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..outputs import FORMATS
+from .options import device, img_size, positive_int, probability
 from .verifier_args import add_verifier_arguments, verifier_path
 
 if TYPE_CHECKING:
@@ -23,17 +24,23 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--weights",
                    help="weights (.safetensors; default: the weights shipped with the package); with --backend "
                         "onnxruntime, an export's .onnx.json or its folder")
-    p.add_argument("--img", type=int,
+    p.add_argument("--img", type=img_size,
                    help="network input size, longer side (default: the size the weights were trained at; "
                         "each frame's own size for weights trained on native windows)")
-    p.add_argument("--conf", type=float, default=0.25, help="score threshold (default 0.25)")
-    p.add_argument("--iou", type=float, default=0.45, help="NMS IoU threshold (default 0.45)")
+    p.add_argument("--conf", type=probability, default=0.25,
+                   help="score threshold: only detections scored at least this are written (default 0.25)")
+    p.add_argument("--iou", type=probability, default=0.45, help="NMS IoU threshold (default 0.45)")
     p.add_argument("--classes", nargs="+", help="report only these classes, by name or index (e.g. drone)")
     p.add_argument("--out", default="runs/detect", help="output folder (default runs/detect)")
     p.add_argument("--format", choices=FORMATS, default="jsonl", help="detections file format (default jsonl)")
     p.add_argument("--save-video", action="store_true", help="also write <out>/<source>.mp4 with boxes drawn")
-    p.add_argument("--track", action="store_true", help="link detections into tracks (ByteTrack-style)")
-    p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default cpu)")
+    p.add_argument("--track", action="store_true",
+                   help="link detections into tracks (ByteTrack-style; detections down to min(0.1, --conf) keep "
+                        "tracks alive but only those at or above --conf are written)")
+    p.add_argument("--track-low-conf", type=probability, metavar="CONF",
+                   help="with --track, also write the low-score detections scored at least CONF (below --conf) "
+                        "that continue a track")
+    p.add_argument("--device", type=device, default="cpu", help="cpu, cuda, cuda:N or mps (default cpu)")
     p.add_argument("--backend", choices=("torch", "onnxruntime"), default="torch",
                    help="run the PyTorch weights or an ONNX export (default torch)")
     p.add_argument("--cache-layers", action="store_true",
@@ -42,7 +49,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
                    help="horizontal-flip test-time augmentation (each frame and its mirror; twice the compute; "
                         "--backend torch)")
     add_verifier_arguments(p)
-    p.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
+    p.add_argument("--max-frames", type=positive_int, default=None, help="stop after this many frames")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -77,17 +84,32 @@ def _engine(args: argparse.Namespace, conf: float) -> tuple[StreamingDetector, l
     return engine, cfg.names
 
 
+def _written_threshold(args: argparse.Namespace) -> float:
+    """The lowest score written: `--conf`, or `--track-low-conf` (checked against `--track` and `--conf`)."""
+    from ..errors import ConfigError
+
+    if args.track_low_conf is None:
+        return args.conf
+    if not args.track:
+        raise ConfigError("--track-low-conf needs --track")
+    if args.track_low_conf > args.conf:
+        raise ConfigError(f"--track-low-conf {args.track_low_conf:g} must be at most --conf {args.conf:g}")
+    return args.track_low_conf
+
+
 def run(args: argparse.Namespace) -> int:
     from itertools import islice
 
     from tqdm import tqdm
 
-    from ..outputs import AnnotatedVideo, open_writer
+    from ..outputs import open_writer
+    from ..outputs_video import AnnotatedVideo
     from ..sources import open_source
     from ..stream import stream_frames
     from ..track import ByteTracker
 
-    tracker = ByteTracker.for_threshold(args.conf) if args.track else None
+    written = _written_threshold(args)
+    tracker = ByteTracker.for_threshold(args.conf, args.track_low_conf) if args.track else None
     engine, names = _engine(args, tracker.low if tracker else args.conf)
     source = open_source(args.source)
     out = Path(args.out)
@@ -97,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     bar = tqdm(total=total, unit="frame", desc=source.name, disable=args.no_progress, file=sys.stderr)
     count, start, interrupted = 0, time.perf_counter(), False
     try:
-        for result in islice(stream_frames(engine, source, tracker), args.max_frames):
+        for result in islice(stream_frames(engine, source, tracker, written), args.max_frames):
             writer.write(result)
             if video is not None:
                 video.write(result)
@@ -116,6 +138,6 @@ def run(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     dropped = f", {source.dropped} dropped" if source.live else ""
     print(f"{source.name}: {count} frames in {elapsed:.1f} s ({count / max(elapsed, 1e-9):.1f} FPS{dropped})"
-          f"{' (interrupted)' if interrupted else ''}; detections: {writer.path}"
+          f"{' (interrupted)' if interrupted else ''}; detections scored >= {written:g}: {writer.path}"
           + (f"; video: {video.path}" if video is not None else ""))
     return 130 if interrupted and not source.live else 0
