@@ -4,7 +4,7 @@
 # Svanström development train split (real IR + visible drones, bird/airplane/helicopter negatives)
 # plus 28 synthetic videos (so that the demo's generated clips are not out of domain):
 #   transvisdrone synth runs/synth-mix --videos 48 --frames 90 --size 320x256 --seed 11 --difficulty normal
-#   python configs/make_svanstrom_yaml.py --synthetic runs/synth-mix --out configs/svanstrom-synthetic.yaml
+#   python tools/make_svanstrom_yaml.py --synthetic runs/synth-mix --out configs/svanstrom-synthetic.yaml
 #   OMP_NUM_THREADS=1 transvisdrone train --data configs/svanstrom-synthetic.yaml \
 #       --config configs/train-svanstrom-n-t5-320.yaml --time 1.75 --device cpu --out runs/shipped-n-t5-320
 # The ablation arm benchmarks/ablation/t5.yaml is the same recipe on the real videos only.

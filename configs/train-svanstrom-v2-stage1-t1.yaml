@@ -2,7 +2,7 @@
 # (T = 1, 320 px) from scratch on the Svanström development train split (real IR + visible drones,
 # bird/airplane/helicopter negatives), alone on a 2-core CPU at two threads. The ablation arm
 # benchmarks/ablation/t1.yaml with the whole machine for 72 minutes instead of half a core for 60.
-#   python configs/make_svanstrom_yaml.py                                  # configs/svanstrom.yaml
+#   python tools/make_svanstrom_yaml.py                                  # configs/svanstrom.yaml
 #   OMP_NUM_THREADS=2 transvisdrone train --data configs/svanstrom.yaml \
 #       --config configs/train-svanstrom-v2-stage1-t1.yaml --time 1.2 --device cpu --out runs/v2-stage1-t1
 # Stage 2 (configs/train-svanstrom-v2-stage2-t5.yaml) turns these weights into the T = 5 detector.

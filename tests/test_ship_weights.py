@@ -1,4 +1,4 @@
-"""configs/ship_weights.py: the shipped file holds the run's tensors unchanged plus their provenance."""
+"""tools/ship_weights.py: the shipped file holds the run's tensors unchanged plus their provenance."""
 
 import importlib.util
 import json
@@ -11,7 +11,7 @@ from transvisdrone.config import ModelConfig
 from transvisdrone.models import build_model
 from transvisdrone.weights import read_metadata, save_weights
 
-SCRIPT = Path(__file__).resolve().parents[1] / "configs" / "ship_weights.py"
+SCRIPT = Path(__file__).resolve().parents[1] / "tools" / "ship_weights.py"
 
 
 def load_script():

@@ -1,4 +1,4 @@
-"""The Svanström benchmark's data YAMLs (configs/make_svanstrom_yaml.py) and its false-alarm scoring."""
+"""The Svanström benchmark's data YAMLs (tools/make_svanstrom_yaml.py) and its false-alarm scoring."""
 
 import csv
 import importlib.util
@@ -32,7 +32,7 @@ def test_confuser_classes_label_each_confuser_object_with_its_class(shared_data:
     root = shared_data / "svanstrom"
     if not root.is_dir():
         pytest.skip(f"{root} is absent (the shared real data is not mounted)")
-    script = ROOT / "configs" / "make_svanstrom_yaml.py"
+    script = ROOT / "tools" / "make_svanstrom_yaml.py"
     for name, flags in (("plain.yaml", []), ("four.yaml", ["--confuser-classes"])):
         subprocess.run([sys.executable, str(script), "--root", str(root), "--out", str(tmp_path / name), *flags],
                        check=True, capture_output=True)

@@ -7,7 +7,7 @@
 # and with the starting weights' anchors kept. Commands (CPU, 2 cores, alone on the machine):
 #   transvisdrone synth runs/synth-mix --videos 48 --frames 90 --size 320x256 --seed 11 --difficulty normal
 #   transvisdrone synth runs/synth-easy60 --videos 60 --frames 90 --size 320x256 --seed 12 --difficulty easy
-#   python configs/make_svanstrom_yaml.py --synthetic runs/synth-mix runs/synth-easy60 --out runs/svanstrom-synthetic-v2.yaml
+#   python tools/make_svanstrom_yaml.py --synthetic runs/synth-mix runs/synth-easy60 --out runs/svanstrom-synthetic-v2.yaml
 #   mkdir -p runs/v1 && cp src/transvisdrone/assets/transvisdrone-n-t5-svanstrom.safetensors runs/v1/best.safetensors
 #   OMP_NUM_THREADS=2 transvisdrone train --data runs/svanstrom-synthetic-v2.yaml \
 #       --config benchmarks/ablation/v1-finetune-neg60.yaml --weights runs/v1/best.safetensors \

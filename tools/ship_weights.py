@@ -1,6 +1,6 @@
 """Copy a run's best weights into the package as the shipped detector, with their provenance.
 
-    python configs/ship_weights.py runs/RUN \
+    python tools/ship_weights.py runs/RUN \
         --result benchmarks/ablation/results/RUN.json \
         --trained-on "..." --recipe "..."
 
