@@ -1,6 +1,6 @@
 """The paper's ablations (Tables III, IV, VI) on the real Svanström validation split, with a peer.
 
-Arms (one YAML each under `benchmarks/ablation/`, all TransVisDrone-n from scratch, about 40 frames
+Arms (one YAML each under `configs/recipes/ablations/`, all TransVisDrone-n from scratch, about 40 frames
 per step, the same wall-clock budget): `t1` (single-frame YOLOv5n), `t3`, `t5`, `t5-inconsistent`
 (per-frame augmentation draws), `t5-256` (a smaller input). The peer is Ultralytics YOLOv8n trained
 from scratch on the same training frames for the same time (`benchmarks/peer_yolov8.py`, its own
@@ -60,6 +60,7 @@ from transvisdrone.weights import read_metadata, trained_img_size, trained_nativ
 ROOT = Path(__file__).resolve().parents[1]
 ARMS = ("t1", "t3", "t5", "t5-inconsistent", "t5-256")
 DATA = "configs/svanstrom.yaml"
+RECIPES = "configs/recipes/ablations"  # one YAML per arm
 FPPI_CONF = 0.25
 CACHE_MAX_SIDE = 320
 PEER = "yolov8n-peer"
@@ -76,7 +77,7 @@ def train_arms(arms: list[str], hours: float, runs: Path) -> None:
     jobs = []
     for arm in arms:
         cmd = [sys.executable, "-m", "transvisdrone", "train", "--data", DATA, "--config",
-               f"benchmarks/ablation/{arm}.yaml", "--time", str(hours), "--device", "cpu", "--out", str(runs / arm)]
+               f"{RECIPES}/{arm}.yaml", "--time", str(hours), "--device", "cpu", "--out", str(runs / arm)]
         print(" ".join(cmd[1:]))
         log = (runs / f"{arm}.log").open("w")
         jobs.append((arm, subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)))

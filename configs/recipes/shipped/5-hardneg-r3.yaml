@@ -1,0 +1,32 @@
+# Shipped detector, stage 5 of 5 (row "v2-hardneg60-r3"; configs/recipes/shipped/README.md): a third
+# round of hard-negative mining, done as in configs/recipes/shipped/4-hardneg-r2.yaml on the v2-hardneg60-r2 weights (their false alarms at confidence >= 0.25,
+# 10 frames either side), 5 more epochs (benchmarks/RESULTS.md). Alone at two threads:
+#   OMP_NUM_THREADS=2 transvisdrone val --weights runs/ablation/v2-hardneg60-r2/best.safetensors \
+#       --data configs/svanstrom.yaml --split train --every 30 --conf 0.05 --cache-max-side 320 \
+#       --out runs/mine-hardneg60-r2
+#   transvisdrone data hard-negatives runs/mine-hardneg60-r2/predictions.json --conf 0.25 --radius 10 \
+#       --out runs/mine-hardneg60-r2/hard_negatives.csv
+#   OMP_NUM_THREADS=2 transvisdrone train --data configs/svanstrom.yaml \
+#       --config configs/recipes/shipped/5-hardneg-r3.yaml --weights runs/ablation/v2-hardneg60-r2/best.safetensors \
+#       --device cpu --out runs/ablation/v2-hardneg60-r3
+epochs: 5  # as rounds 1 and 2
+batch: 8
+nominal_batch: 8
+lr0: 0.0005
+warmup_min_iters: 50
+warmup_epochs: 0.5
+workers: 2
+autoanchor: false  # keep the anchors of the starting weights
+val_every: 1000  # only the final epoch validates
+model: {scale: n, num_frames: 5, temporal: {temporal_dim: 32}}
+data:
+  num_frames: 5
+  img_size: 320
+  max_skip: 1
+  epoch_size: 600
+  negative_fraction: 0.6
+  hard_negatives: runs/mine-hardneg60-r2/hard_negatives.csv
+  hard_negative_share: 0.5
+  eval_every: 300
+  cache_max_side: 320
+  augment: {consistent: true}
