@@ -15,7 +15,7 @@ optional environment, `YOLO_OFFLINE=1`).
 `evaluate` scores run folders (and the peer) on every `--every`-th frame of the validation split,
 drones and confusers together, one JSON per row under `benchmarks/ablation/results/`; `fps` adds
 single-stream FPS, one model at a time (on an idle machine); `table`
-prints the Markdown table of `benchmarks/RESULTS.md`: AP50 (11-point, the paper's; and COCO
+prints the Markdown table of `benchmarks/NOTEBOOK.md`: AP50 (11-point, the paper's; and COCO
 101-point), P/R at best F1, the false positives per frame on the bird/airplane/helicopter videos at
 confidence 0.25, recall by box size, and single-stream FPS on this machine; and a second table of
 where the false alarms fall (per confuser class, and the share on the confuser's own object, whose

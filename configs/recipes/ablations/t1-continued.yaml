@@ -1,6 +1,6 @@
 # Ablation arm "t1-continued": the t1 arm trained on as T = 1 for the budget that t5-from-t1 adds on top of t1.
 # Together with t5-from-t1 this compares the T = 1 -> T = 5 schedule with T = 1 alone under one total budget
-# (t1's hour + the same extra wall-clock on the idle machine; see benchmarks/RESULTS.md).
+# (t1's hour + the same extra wall-clock on the idle machine; see benchmarks/NOTEBOOK.md).
 epochs: 10  # re-planned to the wall-clock budget after the first epoch
 batch: 40  # about 40 frames per step in every arm
 nominal_batch: 40

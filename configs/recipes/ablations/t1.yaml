@@ -1,5 +1,5 @@
 # Ablation arm "t1": TransVisDrone-n, T = 1, 320 px, consistent augmentation: true.
-# Run by benchmarks/ablation.py (train --time budget; see benchmarks/RESULTS.md).
+# Run by benchmarks/ablation.py (train --time budget; see benchmarks/NOTEBOOK.md).
 epochs: 10  # re-planned to the wall-clock budget after the first epoch
 batch: 40  # about 40 frames per step in every arm
 nominal_batch: 40

@@ -1,5 +1,5 @@
 # Ablation arm "t5-from-t1": the t5 recipe started from the t1 arm's weights (temporal blocks fresh).
-# Run by benchmarks/ablation.py (train --time budget; see benchmarks/RESULTS.md).
+# Run by benchmarks/ablation.py (train --time budget; see benchmarks/NOTEBOOK.md).
 epochs: 10  # re-planned to the wall-clock budget after the first epoch
 batch: 8  # about 40 frames per step in every arm
 nominal_batch: 8

@@ -1,5 +1,5 @@
 # Ablation arm "t5-inconsistent": TransVisDrone-n, T = 5, 320 px, consistent augmentation: false.
-# Run by benchmarks/ablation.py (train --time budget; see benchmarks/RESULTS.md).
+# Run by benchmarks/ablation.py (train --time budget; see benchmarks/NOTEBOOK.md).
 epochs: 10  # re-planned to the wall-clock budget after the first epoch
 batch: 8  # about 40 frames per step in every arm
 nominal_batch: 8

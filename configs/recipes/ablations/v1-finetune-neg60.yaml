@@ -1,5 +1,5 @@
 # Experiment "v1-finetune-neg60" (not shipped: it scored a lower AP50 than its start, see
-# benchmarks/RESULTS.md): the first shipped weights (configs/recipes/ablations/shipped-n-t5-320.yaml, 1.75 h
+# benchmarks/NOTEBOOK.md): the first shipped weights (configs/recipes/ablations/shipped-n-t5-320.yaml, 1.75 h
 # from scratch) fine-tuned as TransVisDrone-n, T = 5, 320 px on the Svanström development train split
 # plus synthetic videos of both difficulties (so that the demo's generated clip would be in the
 # weights' domain), with 60 % of the clips centred on frames known to hold no drone (mostly the

@@ -1,7 +1,7 @@
 # Experiment "v2-continue-neg30", the control of v2-continue-neg60 (not shipped): the stage-2
 # weights (configs/recipes/shipped/2-t5.yaml) trained on with the recipe of
 # v2-continue-neg60 for its 5 epochs, but with stage 2's 30 % of clips on drone-free frames, so
-# that the two differ only in the share of negatives (benchmarks/RESULTS.md). Alone at two threads:
+# that the two differ only in the share of negatives (benchmarks/NOTEBOOK.md). Alone at two threads:
 #   OMP_NUM_THREADS=2 transvisdrone train --data configs/svanstrom.yaml \
 #       --config configs/recipes/ablations/v2-continue-neg30.yaml --weights runs/v2-stage2-t5/best.safetensors \
 #       --device cpu --out runs/ablation/v2-continue-neg30

@@ -5,7 +5,7 @@
 # airplane / helicopter videos), at half the learning rate of stage 2 and with its anchors kept.
 # Run beside v2-continue-4class (one thread each, same budget), which sees the same share of
 # drone and confuser clips but with the confusers' objects labelled as classes of their own
-# (benchmarks/RESULTS.md):
+# (benchmarks/NOTEBOOK.md):
 #   OMP_NUM_THREADS=1 transvisdrone train --data configs/svanstrom.yaml \
 #       --config configs/recipes/ablations/v2-continue-neg60.yaml --weights runs/v2-stage2-t5/best.safetensors \
 #       --time 1.2 --device cpu --out runs/ablation/v2-continue-neg60

@@ -1,7 +1,7 @@
 # Experiment "v2-hardneg60-r2-s1": v2-hardneg60-r2 with seed 1 (`seed: 1`), on the weights of v2-hardneg60-s1 (round 1 with
 # seed 1: configs/recipes/shipped/3-hardneg-r1.yaml trained with --seed 1) and their own false alarms, mined as in
 # configs/recipes/shipped/4-hardneg-r2.yaml: the second seed of the second round
-# (benchmarks/RESULTS.md). Alone at two threads:
+# (benchmarks/NOTEBOOK.md). Alone at two threads:
 #   OMP_NUM_THREADS=2 transvisdrone val --weights runs/ablation/v2-hardneg60-s1/best.safetensors \
 #       --data configs/svanstrom.yaml --split train --every 30 --conf 0.05 --cache-max-side 320 \
 #       --out runs/mine-hardneg60-s1

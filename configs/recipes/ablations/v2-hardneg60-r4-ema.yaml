@@ -2,7 +2,7 @@
 # one change, the weight EMA's ramp: ema_tau 100 optimizer steps instead of YOLOv5's 2000. With 375
 # steps per round the default ramp ends at a decay of 0.17, so the saved "EMA" weights are nearly
 # the last step's; at tau 100 the decay ends at 0.98, an average over about the last half epoch
-# (benchmarks/RESULTS.md). Mining as in the header of v2-hardneg60-r4.yaml, then, alone at two threads:
+# (benchmarks/NOTEBOOK.md). Mining as in the header of v2-hardneg60-r4.yaml, then, alone at two threads:
 #   OMP_NUM_THREADS=2 transvisdrone train --data configs/svanstrom.yaml \
 #       --config configs/recipes/ablations/v2-hardneg60-r4-ema.yaml --weights runs/ablation/soup-r123/best.safetensors \
 #       --device cpu --out runs/ablation/v2-hardneg60-r4-ema

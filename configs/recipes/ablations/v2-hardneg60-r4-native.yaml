@@ -3,7 +3,7 @@
 # frames at the camera's resolution (data.native_windows; the thermal 320x256 frames whole, the
 # visible 640x512 ones as a 320x320 window around the drone) instead of shrinking the visible frames
 # to half, and the run is scored at each video's own resolution. The visible drones, which the
-# shipped weights see as dots of a few pixels, keep twice their size (benchmarks/RESULTS.md).
+# shipped weights see as dots of a few pixels, keep twice their size (benchmarks/NOTEBOOK.md).
 # Mining as in the header of v2-hardneg60-r4.yaml, then, alone at two threads (the 640 px cache
 # of the train split takes about 33 GB):
 #   OMP_NUM_THREADS=2 transvisdrone train --data configs/svanstrom-train-only.yaml \

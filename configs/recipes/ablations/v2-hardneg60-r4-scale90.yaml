@@ -1,7 +1,7 @@
 # Experiment "v2-hardneg60-r4-scale90": v2-hardneg60-r4 (same start, list, recipe and 5 epochs) with
 # one change, the scale augmentation: 1 +- 0.9 (YOLOv5's hyp.scratch-med/high) instead of 1 +- 0.4.
 # The shipped weights miss drones larger than about 32 px at the input (recall by size, and AP50
-# falling with the input size: benchmarks/RESULTS.md), which the narrower jitter rarely shows them.
+# falling with the input size: benchmarks/NOTEBOOK.md), which the narrower jitter rarely shows them.
 # Mining as in the header of v2-hardneg60-r4.yaml, then, alone at two threads:
 #   OMP_NUM_THREADS=2 transvisdrone train --data configs/svanstrom.yaml \
 #       --config configs/recipes/ablations/v2-hardneg60-r4-scale90.yaml \

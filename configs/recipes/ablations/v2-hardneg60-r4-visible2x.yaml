@@ -2,7 +2,7 @@
 # with one change, the data: configs/svanstrom-visible2x.yaml lists every visible drone
 # training video twice. On the validation split the shipped weights find 84 % of the thermal drones
 # but 40 % of the visible ones at best F1, most of the missed ones with a low-score detection on
-# them (benchmarks/RESULTS.md). Mining as in the header of v2-hardneg60-r4.yaml, then, alone at two threads:
+# them (benchmarks/NOTEBOOK.md). Mining as in the header of v2-hardneg60-r4.yaml, then, alone at two threads:
 #   OMP_NUM_THREADS=2 transvisdrone train --data configs/svanstrom-visible2x.yaml \
 #       --config configs/recipes/ablations/v2-hardneg60-r4-visible2x.yaml \
 #       --weights runs/ablation/soup-r123/best.safetensors --device cpu --out runs/ablation/v2-hardneg60-r4-visible2x

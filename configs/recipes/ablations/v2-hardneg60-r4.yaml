@@ -1,7 +1,7 @@
 # Experiment "v2-hardneg60-r4": a fourth round of hard-negative mining, from the shipped average of
 # the three rounds (soup-r123): those weights score every 30th frame of the train split, their
 # drone-free frames at confidence >= 0.25 with the 10 frames either side form the list, and the
-# round-2 recipe trains 5 more epochs from them (benchmarks/RESULTS.md). Alone at two threads:
+# round-2 recipe trains 5 more epochs from them (benchmarks/NOTEBOOK.md). Alone at two threads:
 #   OMP_NUM_THREADS=2 transvisdrone val --weights runs/ablation/soup-r123/best.safetensors \
 #       --data configs/svanstrom.yaml --split train --every 30 --conf 0.05 --cache-max-side 320 \
 #       --out runs/mine-soup-r123

@@ -1,7 +1,7 @@
 # Experiment "v2-hardneg60-t1-r2", the single-frame control of v2-hardneg60-r2: the second round of
 # hard-negative mining done as in configs/recipes/shipped/4-hardneg-r2.yaml, on the T = 1 weights of v2-hardneg60-t1
 # (their own false alarms at confidence >= 0.25, 10 frames either side), 5 more epochs as T = 1
-# (benchmarks/RESULTS.md). Alone at two threads:
+# (benchmarks/NOTEBOOK.md). Alone at two threads:
 #   OMP_NUM_THREADS=2 transvisdrone val --weights runs/ablation/v2-hardneg60-t1/best.safetensors \
 #       --data configs/svanstrom.yaml --split train --every 30 --conf 0.05 --cache-max-side 320 \
 #       --out runs/mine-hardneg60-t1

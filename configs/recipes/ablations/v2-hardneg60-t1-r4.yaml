@@ -2,7 +2,7 @@
 # shipped soup-r123 weights' backbone, neck and head; a T = 1 model has no temporal blocks), the same
 # hard-negative list (mined with soup-r123 as in v2-hardneg60-r4.yaml), shares of clips, learning
 # rate and 5 epochs, and the same 15,000 frames through the loss, as T = 1 (40 frames per step, as in
-# every arm: benchmarks/RESULTS.md). Alone at two threads, after mining as in v2-hardneg60-r4.yaml:
+# every arm: benchmarks/NOTEBOOK.md). Alone at two threads, after mining as in v2-hardneg60-r4.yaml:
 #   OMP_NUM_THREADS=2 transvisdrone train --data configs/svanstrom.yaml \
 #       --config configs/recipes/ablations/v2-hardneg60-t1-r4.yaml --weights runs/ablation/soup-r123/best.safetensors \
 #       --device cpu --out runs/ablation/v2-hardneg60-t1-r4

@@ -2,7 +2,7 @@
 # stage-2 weights' backbone, neck and head; a T = 1 model has no temporal blocks), the same
 # hard-negative list (mined with the stage-2 weights), shares of clips, learning rate and 5 epochs,
 # and the same 15,000 frames through the loss, as T = 1 (40 frames per step, as in every arm:
-# benchmarks/RESULTS.md). Alone at two threads, after mining as in configs/recipes/shipped/3-hardneg-r1.yaml:
+# benchmarks/NOTEBOOK.md). Alone at two threads, after mining as in configs/recipes/shipped/3-hardneg-r1.yaml:
 #   OMP_NUM_THREADS=2 transvisdrone train --data configs/svanstrom.yaml \
 #       --config configs/recipes/ablations/v2-hardneg60-t1.yaml --weights runs/v2-stage2-t5/best.safetensors \
 #       --device cpu --out runs/ablation/v2-hardneg60-t1

@@ -1,6 +1,6 @@
 # Experiment "v2-hardneg80": v2-hardneg60 with 80 % of the negative clips drawn from the same
 # hard-negative list (mined with the stage-2 weights, see configs/recipes/shipped/3-hardneg-r1.yaml) instead of half:
-# the same start, recipe and 5 epochs otherwise (benchmarks/RESULTS.md). Alone at two threads:
+# the same start, recipe and 5 epochs otherwise (benchmarks/NOTEBOOK.md). Alone at two threads:
 #   OMP_NUM_THREADS=2 transvisdrone train --data configs/svanstrom.yaml \
 #       --config configs/recipes/ablations/v2-hardneg80.yaml --weights runs/v2-stage2-t5/best.safetensors \
 #       --device cpu --out runs/ablation/v2-hardneg80

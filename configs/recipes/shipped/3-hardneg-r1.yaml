@@ -4,7 +4,7 @@
 # the train split; the drone-free frames where they fire at confidence >= 0.5, with the 10 frames
 # either side, form the hard-negative list, and half of the 60 % negative clips are drawn from it
 # (the other half from all drone-free frames, as in v2-continue-neg60). Same start, recipe and 5
-# epochs as v2-continue-neg60 and its control v2-continue-neg30 (benchmarks/RESULTS.md). Alone at
+# epochs as v2-continue-neg60 and its control v2-continue-neg30 (benchmarks/NOTEBOOK.md). Alone at
 # two threads:
 #   OMP_NUM_THREADS=2 transvisdrone val --weights runs/v2-stage2-t5/best.safetensors \
 #       --data configs/svanstrom.yaml --split train --every 30 --conf 0.05 --cache-max-side 320 \

@@ -3,7 +3,7 @@
 # score every 30th frame of the train split; the drone-free frames where they fire at confidence
 # >= 0.25 (the FPPI threshold; at 0.5 only 21 frames are left), with the 10 frames either side,
 # form the new list, and v2-hardneg60's recipe trains them on for 5 more epochs, half of the 60 %
-# negative clips drawn from that list (benchmarks/RESULTS.md). Alone at two threads:
+# negative clips drawn from that list (benchmarks/NOTEBOOK.md). Alone at two threads:
 #   OMP_NUM_THREADS=2 transvisdrone val --weights runs/ablation/v2-hardneg60/best.safetensors \
 #       --data configs/svanstrom.yaml --split train --every 30 --conf 0.05 --cache-max-side 320 \
 #       --out runs/mine-hardneg60

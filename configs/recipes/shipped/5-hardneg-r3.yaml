@@ -1,6 +1,6 @@
 # Shipped detector, stage 5 of 5 (row "v2-hardneg60-r3"; configs/recipes/shipped/README.md): a third
 # round of hard-negative mining, done as in configs/recipes/shipped/4-hardneg-r2.yaml on the v2-hardneg60-r2 weights (their false alarms at confidence >= 0.25,
-# 10 frames either side), 5 more epochs (benchmarks/RESULTS.md). Alone at two threads:
+# 10 frames either side), 5 more epochs (benchmarks/NOTEBOOK.md). Alone at two threads:
 #   OMP_NUM_THREADS=2 transvisdrone val --weights runs/ablation/v2-hardneg60-r2/best.safetensors \
 #       --data configs/svanstrom.yaml --split train --every 30 --conf 0.05 --cache-max-side 320 \
 #       --out runs/mine-hardneg60-r2
