@@ -50,7 +50,7 @@ from transvisdrone.data.config import default_cache_dir
 from transvisdrone.data.dataset_yaml import load_dataset_spec
 from transvisdrone.data.sources import load_split
 from transvisdrone.data.video import Video
-from transvisdrone.evaluation import EvalSettings, evaluate_videos, scored_frames
+from transvisdrone.evaluation import eval_settings, evaluate_videos, scored_frames
 from transvisdrone.metrics import Curves, evaluate
 from transvisdrone.metrics_frames import FramePredictions, FrameTruth
 from transvisdrone.stream import StreamingDetector
@@ -236,7 +236,7 @@ def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video],
         budget = {**budget, "trained_img_size": budget["img_size"], "img_size": img_size}
     # drone detections only: a detector trained with confuser classes (configs/svanstrom-4class.yaml)
     # also reports birds, airplanes and helicopters, which are no false alarms of a drone detector
-    settings = EvalSettings(img_size=None if native else budget["img_size"], classes=(DRONE,), augment=augment)
+    settings = eval_settings(img_size=None if native else budget["img_size"], classes=(DRONE,), augment=augment)
     result = evaluate_videos(detector, videos, every, settings, progress=True)
     return {**budget, "augment": augment, "native": native, **score(result.truths, result.predictions, objects)}
 

@@ -33,7 +33,7 @@ from tqdm import tqdm
 
 from transvisdrone.api import Detector
 from transvisdrone.data.clips import clip_indices
-from transvisdrone.evaluation import EvalSettings, detect_video, scored_frames
+from transvisdrone.evaluation import detect_video, eval_settings, scored_frames
 from transvisdrone.metrics_frames import FramePredictions, FrameTruth
 from transvisdrone.predictions_file import write_predictions_file
 from transvisdrone.verifier import ClipVerifier, VerifierConfig, load_verifier, verify
@@ -61,7 +61,7 @@ def evaluate_split(model: ClipVerifier, weights: Path, every: int, name: str, re
                    augment: bool = False, rows_dir: Path = ROWS) -> None:
     """Score the val split with the detector alone and with `model`, in one pass over the videos."""
     detector = Detector.from_weights(weights)
-    settings = EvalSettings(img_size=trained_img_size(weights), classes=(DRONE,), augment=augment)
+    settings = eval_settings(img_size=trained_img_size(weights), classes=(DRONE,), augment=augment)
     videos = validation_videos(native=True)
     objects = {v.name: v for v in validation_videos(DATA_CONFUSER_CLASSES) if is_confuser(v.name)}
     truths, alone, checked = [], [], []

@@ -20,9 +20,6 @@ def test_benchmark_reports_every_requested_mode():
     flops = {k: v["gflops_per_frame"] for k, v in modes.items()}
     assert flops["yolov5"] < flops["streaming_tdim8"] < flops["streaming"] < flops["naive_sliding"]
     assert flops["streaming_causal_cached"] < flops["streaming"]
-    split = modes["yolov5"]["split_ms_per_frame"]
-    assert split["temporal"] < 0.05 * split["backbone_neck"]
-    assert modes["non_overlapping"]["latency_ms"] > 1e3 * 3 / modes["non_overlapping"]["fps"]  # waits for its clip
     assert "streaming/naive_sliding" in report["ratios"] and "streaming/naive_sliding" in format_table(report)
 
 

@@ -16,7 +16,7 @@ from transvisdrone.data.dataset import build_dataset
 from transvisdrone.data.dataset_yaml import load_dataset_spec
 from transvisdrone.data.sources import load_split
 from transvisdrone.errors import ConfigError
-from transvisdrone.evaluation import EvalSettings, evaluate_videos
+from transvisdrone.evaluation import eval_settings, evaluate_videos
 
 
 def _targets_xyxy(sample) -> np.ndarray:  # noqa: ANN001 - a ClipSample
@@ -62,7 +62,7 @@ def test_training_targets_match_the_full_size_cache(synth_yaml: Path, cache_dir:
 def test_evaluation_reads_a_shrunk_cache(synth_yaml: Path, cache_dir: str) -> None:
     spec = load_dataset_spec(synth_yaml)
     detector = Detector.from_config(ModelConfig.preset("n", num_frames=2), "cpu")
-    settings = EvalSettings(img_size=64, conf=0.001)
+    settings = eval_settings(img_size=64, conf=0.001)
     shrunk = load_split(spec, "val", cache_dir, cache_max_side=64)
     small = evaluate_videos(detector, shrunk, 6, settings, progress=False)
     full = evaluate_videos(detector, load_split(spec, "val", None), 6, settings, progress=False)

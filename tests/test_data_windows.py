@@ -16,7 +16,7 @@ from transvisdrone.data.dataset import build_dataset
 from transvisdrone.data.letterbox import letterbox_params
 from transvisdrone.data.mosaic import mosaic_frame
 from transvisdrone.data.windows import draw_window, window_clip
-from transvisdrone.evaluation import EvalSettings, evaluate_videos
+from transvisdrone.evaluation import eval_settings, evaluate_videos
 from transvisdrone.models import build_model
 
 
@@ -111,5 +111,5 @@ def test_native_evaluation_runs_each_video_at_its_own_resolution(tmp_path: Path,
         spy = _InputSizes(model)
         detector = Detector(model, torch.device("cpu"))
         detector.model = spy
-        result = evaluate_videos(detector, videos, 3, EvalSettings(img_size=None if native else 64), progress=False)
+        result = evaluate_videos(detector, videos, 3, eval_settings(img_size=None if native else 64), progress=False)
         assert spy.seen == {expected} and len(result.truths) == 2

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from transvisdrone.api import Detector, frame_to_tensor
+from transvisdrone.api import Detector
 from transvisdrone.cli import main
+from transvisdrone.clip_runner import frame_to_tensor
 from transvisdrone.config import ModelConfig, TemporalConfig
 from transvisdrone.data.letterbox import letterbox_params
 from transvisdrone.export import ExportError, export_onnx

@@ -9,7 +9,7 @@ from transvisdrone.api import Detector
 from transvisdrone.data.dataset_yaml import load_dataset_spec
 from transvisdrone.data.sources import load_split
 from transvisdrone.errors import ConfigError
-from transvisdrone.evaluation import EvalSettings, detect_video
+from transvisdrone.evaluation import detect_video, eval_settings
 from transvisdrone.flip_augment import merge_mirrors, mirror_raw
 from transvisdrone.ops import decode_level
 from transvisdrone.stream import StreamingDetector
@@ -61,7 +61,7 @@ def test_streaming_and_cached_evaluation_equal_the_clip_model_with_augment(synth
     expected = Detector(model).predict(images, img_size=128, conf=0.25, augment=True)
     streamed = StreamingDetector.from_model(model, img_size=128, conf=0.25, augment=True).predict(images)
     assert_same(streamed, expected)
-    settings = EvalSettings(img_size=128, conf=0.25, iou=0.45, batch_size=3, augment=True)
+    settings = eval_settings(img_size=128, conf=0.25, iou=0.45, batch_size=3, augment=True)
     scored = [0, 3, 4, 7]
     cached, _ = detect_video(Detector(model), video, scored, settings)
     assert_same(cached, [expected[i] for i in scored])

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from transvisdrone.api import Detector, frame_to_tensor
+from transvisdrone.api import Detector
+from transvisdrone.clip_runner import frame_to_tensor
 from transvisdrone.config import ModelConfig, TemporalConfig
 from transvisdrone.data.clips import clip_indices
 from transvisdrone.data.letterbox import letterbox_params

@@ -9,14 +9,15 @@ import numpy as np
 import pytest
 import torch
 
-from transvisdrone.api import Detector, frame_to_tensor
+from transvisdrone.api import Detector
 from transvisdrone.cli import main
+from transvisdrone.clip_runner import InferenceSettings, frame_to_tensor
 from transvisdrone.config import ModelConfig
 from transvisdrone.data.clips import clip_indices
 from transvisdrone.data.dataset_yaml import load_dataset_spec
 from transvisdrone.data.letterbox import letterbox_params
 from transvisdrone.data.sources import load_split
-from transvisdrone.evaluation import EvalSettings, detect_video, evaluate_videos
+from transvisdrone.evaluation import detect_video, eval_settings, evaluate_videos
 from transvisdrone.models import build_model
 from transvisdrone.postprocess import Detections, postprocess
 from transvisdrone.weights import save_weights
@@ -44,7 +45,7 @@ def val_run(tmp_path_factory: pytest.TempPathFactory, synth_yaml: Path, weights:
     return out
 
 
-def _naive(detector: Detector, video, frames: list[int], settings: EvalSettings) -> list[Detections]:
+def _naive(detector: Detector, video, frames: list[int], settings: InferenceSettings) -> list[Detections]:
     """The full clip model once per scored frame: T backbone passes each."""
     box = letterbox_params(video.frame_size, settings.img_size, max(detector.cfg.strides), square=False)
     results = []
@@ -85,7 +86,7 @@ def test_val_augment_scores_the_augmented_detections(val_run: Path, synth_yaml: 
     frames = json.loads((tmp_path / "predictions.json").read_text())["frames"]
     video = load_split(load_dataset_spec(synth_yaml), "test", str(val_run / "cache"))[0]
     entry = next(e for e in frames if e["video"] == video.name and e["frame"] == 8)
-    settings = EvalSettings(img_size=128, conf=0.001, iou=0.6, augment=True)
+    settings = eval_settings(img_size=128, conf=0.001, iou=0.6, augment=True)
     expected, _ = detect_video(Detector.from_weights(weights), video, [8], settings)
     np.testing.assert_allclose(sorted(entry["scores"]), sorted(expected[0].scores), atol=1e-5)
 
@@ -115,7 +116,7 @@ def test_cached_features_match_full_clip_model(synth_yaml: Path, weights: Path) 
     video = load_split(load_dataset_spec(synth_yaml), "val")[0]
     frames = [0, 1, 3, 7, 8, 9, 15]
     # no suppression and no cap: an untrained model's tied scores make NMS's choice among equals arbitrary
-    settings = EvalSettings(img_size=128, conf=0.01, iou=1.0, batch_size=3, max_detections=10_000)
+    settings = eval_settings(img_size=128, conf=0.01, iou=1.0, batch_size=3, max_detections=10_000)
     cached, processed = detect_video(detector, video, frames, settings)
     assert processed == len({i for f in frames for i in clip_indices(f, 3)})
     naive = _naive(detector, video, frames, settings)
@@ -135,7 +136,7 @@ def _distance(a: Detections, b: Detections) -> float:
 def test_evaluate_videos_counts(synth_yaml: Path, weights: Path) -> None:
     detector = Detector.from_weights(weights)
     videos = load_split(load_dataset_spec(synth_yaml), "val")
-    result = evaluate_videos(detector, videos, every=1, settings=EvalSettings(img_size=128), progress=False)
+    result = evaluate_videos(detector, videos, every=1, settings=eval_settings(img_size=128), progress=False)
     assert len(result.truths) == len(result.predictions) == sum(len(v.frames_of_interest()) for v in videos)
     assert result.frames_processed == len(result.truths)  # every frame scored: each read once
     assert set(result.fps) == {v.name for v in videos}
@@ -149,8 +150,8 @@ def test_evaluation_scores_only_the_chosen_classes(synth_yaml: Path) -> None:
         for conv in detector.model.head.m:
             conv.bias.normal_(0.0, 2.0)
     video = load_split(load_dataset_spec(synth_yaml), "val")[0]
-    every, _ = detect_video(detector, video, [0, 5, 10], EvalSettings(img_size=128, conf=0.1))
-    birds, _ = detect_video(detector, video, [0, 5, 10], EvalSettings(img_size=128, conf=0.1, classes=(1,)))
+    every, _ = detect_video(detector, video, [0, 5, 10], eval_settings(img_size=128, conf=0.1))
+    birds, _ = detect_video(detector, video, [0, 5, 10], eval_settings(img_size=128, conf=0.1, classes=(1,)))
     assert {0, 1} <= set(np.concatenate([d.classes for d in every]).tolist())
     assert [d.classes.tolist() for d in birds] == [[1] * int((d.classes == 1).sum()) for d in every]
 
@@ -176,14 +177,14 @@ def test_errors_exit_2(case: str, synth_yaml: Path, weights: Path, tmp_path: Pat
 
 def test_val_runs_weights_trained_on_native_windows_at_each_videos_own_size(
         synth_yaml: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import transvisdrone.evaluation as evaluation
+    import transvisdrone.clip_runner as clip_runner
 
     native = tmp_path / "native.safetensors"
     save_weights(build_model(ModelConfig.preset("n", num_frames=3, width_multiple=0.125)), native,
                  metadata={"img_size": "64", "native_windows": "true"})
     inputs = []
-    original = evaluation.frame_to_tensor
-    monkeypatch.setattr(evaluation, "frame_to_tensor", lambda frame, box: inputs.append(box.input_size)
+    original = clip_runner.frame_to_tensor
+    monkeypatch.setattr(clip_runner, "frame_to_tensor", lambda frame, box: inputs.append(box.input_size)
                         or original(frame, box))
     argv = ["val", "--weights", str(native), "--data", str(synth_yaml), "--split", "test", "--every", "8",
             "--out", str(tmp_path / "run"), "--no-progress", "--cache-dir", str(tmp_path / "cache")]
@@ -198,7 +199,7 @@ def test_evaluation_with_a_verifier_rescores_each_frame_on_its_clip(synth_yaml: 
     from transvisdrone.verifier import ClipVerifier, VerifierConfig, save_verifier, verify
 
     video = load_split(load_dataset_spec(synth_yaml), "val")[0]
-    frames, settings = [0, 5, 9], EvalSettings(img_size=128, conf=0.001)
+    frames, settings = [0, 5, 9], eval_settings(img_size=128, conf=0.001)
     torch.manual_seed(1)
     verifier = ClipVerifier(VerifierConfig(num_frames=3, width=8)).eval()
     plain = Detector.from_weights(weights)
@@ -219,13 +220,13 @@ def test_evaluation_with_a_verifier_rescores_each_frame_on_its_clip(synth_yaml: 
 
 def test_the_verifier_crops_frames_of_a_shrunk_cache_at_the_source_size(synth_yaml: Path, weights: Path,
                                                                          tmp_path: Path, monkeypatch) -> None:
-    import transvisdrone.evaluation as evaluation
+    import transvisdrone.clip_runner as clip_runner
     from transvisdrone.verifier import ClipVerifier, VerifierConfig
 
     video = load_split(load_dataset_spec(synth_yaml), "val", str(tmp_path / "cache"), cache_max_side=64)[0]
     assert video.frame(0).shape[:2] == (48, 64) and video.frame_size == (96, 128)
     seen = []
-    monkeypatch.setattr(evaluation, "verify", lambda model, frames, det, conf: seen.append(frames) or det)
+    monkeypatch.setattr(clip_runner, "verify", lambda model, frames, det, conf: seen.append(frames) or det)
     detector = Detector(Detector.from_weights(weights).model, verifier=ClipVerifier(VerifierConfig(num_frames=3)))
-    detect_video(detector, video, [0, 6], EvalSettings(img_size=128))
+    detect_video(detector, video, [0, 6], eval_settings(img_size=128))
     assert len(seen) == 2 and all(f.shape[:2] == (96, 128) for frames in seen for f in frames)

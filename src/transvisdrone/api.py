@@ -9,28 +9,18 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
+from .clip_runner import ClipRunner, InferenceSettings
 from .config import ModelConfig
 from .data.clips import clip_indices
-from .data.letterbox import Letterbox, apply_letterbox, letterbox_params
+from .data.letterbox import letterbox_params
 from .errors import ConfigError
-from .flip_augment import merge_mirrors, with_mirrors
 from .models import TransVisDrone, build_model
-from .postprocess import Detections, postprocess
-from .verifier import ClipVerifier, load_verifier, shipped_verifier, verify
+from .postprocess import Detections
+from .verifier import ClipVerifier, load_verifier, shipped_verifier
 from .weights import model_from_weights, save_weights, shipped_weights
 
 if TYPE_CHECKING:
     from .stream import FrameResult
-
-
-def frame_to_tensor(frame: np.ndarray, box: Letterbox) -> torch.Tensor:
-    """One BGR (H, W, 3) or grey (H, W) uint8 frame -> letterboxed RGB Tensor[3, H_in, W_in] in [0, 1]."""
-    if frame.ndim == 2:
-        frame = np.repeat(frame[:, :, None], 3, axis=2)
-    if frame.ndim != 3 or frame.shape[2] != 3:
-        raise ValueError(f"expected an H x W x 3 (BGR) or H x W (grey) frame, got shape {frame.shape}")
-    image = apply_letterbox(np.ascontiguousarray(frame), box)[:, :, ::-1]  # BGR -> RGB
-    return torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1).float().div_(255.0)
 
 
 class Detector:
@@ -100,24 +90,20 @@ class Detector:
         """
         if len(frames) == 0:
             return []
-        indices = self.cfg.class_indices(classes)
+        settings = InferenceSettings(img_size, conf, iou, max_detections, batch_size, self.cfg.class_indices(classes),
+                                     augment)
+        runner = ClipRunner(self.model, settings, self.verifier)
         box = letterbox_params(frames[0].shape[:2], img_size, max(self.cfg.strides), square=False)
-        feats = self._features(frames, box, batch_size, augment)  # per level [V, N, C, H, W]
-        results: list[Detections] = []
-        t = self.cfg.num_frames
+        if any(f.shape[:2] != frames[0].shape[:2] for f in frames):
+            raise ValueError("all frames of one video must have the same size")
+        feats = [torch.cat(parts, dim=1) for parts in zip(*(runner.extract(frames[i:i + batch_size], box)
+                                                            for i in range(0, len(frames), batch_size)), strict=True)]
+        t, results = self.cfg.num_frames, []
         for start in range(0, len(frames), batch_size):
-            ends = range(start, min(start + batch_size, len(frames)))
-            index = torch.tensor([clip_indices(f, t) for f in ends], device=self.device).flatten()  # B*T
-            mixed = self.model.mix([level[:, index].flatten(0, 1) for level in feats])  # per level [V*B*T, C, H, W]
-            last = [level.view(-1, t, *level.shape[1:])[:, -1] for level in mixed]  # V*B,C,H,W
-            raw = self.model.head(last)
-            if augment:
-                raw = merge_mirrors(raw)
-            results += postprocess(raw, self.model.head.anchors, self.cfg.strides, [box] * len(ends), conf, iou,
-                                   max_detections, indices)
-        if self.verifier is not None:
-            results = [verify(self.verifier, [frames[i] for i in clip_indices(f, t)], det, conf)
-                       for f, det in enumerate(results)]
+            clips = [clip_indices(f, t) for f in range(start, min(start + batch_size, len(frames)))]
+            index = torch.tensor(clips, device=self.device)  # B,T
+            images = [[frames[i] for i in clip] for clip in clips] if self.verifier is not None else None
+            results += runner.detect([level[:, index] for level in feats], [box] * len(clips), images)
         return results
 
     def stream(self, source: str | int | Path | Iterable[np.ndarray], img_size: int | None = 640, conf: float = 0.25,
@@ -148,18 +134,3 @@ class Detector:
                                               augment=augment, verifier=self.verifier)
         with open_source(source) as frames:
             yield from stream_frames(engine, frames, tracker)
-
-    def _features(self, frames: Sequence[np.ndarray], box: Letterbox, batch_size: int,
-                  augment: bool) -> list[torch.Tensor]:
-        """Backbone + neck features of every frame, per level Tensor[V, N, C, H, W] of V views (the
-        frames; with `augment` also their mirror images)."""
-        views = 2 if augment else 1
-        parts: list[list[torch.Tensor]] = []
-        for start in range(0, len(frames), batch_size):
-            chunk = frames[start:start + batch_size]
-            if any(f.shape[:2] != frames[0].shape[:2] for f in chunk):
-                raise ValueError("all frames of one video must have the same size")
-            batch = torch.stack([frame_to_tensor(f, box) for f in chunk]).to(self.device)
-            parts.append(self.model.extract(with_mirrors(batch) if augment else batch))
-        return [torch.cat([p.view(views, -1, *p.shape[1:]) for p in level], dim=1)
-                for level in zip(*parts, strict=True)]

@@ -27,15 +27,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from .api import frame_to_tensor
 from .bench_config import BenchConfig
+from .clip_runner import AllFrames, InferenceSettings, decode, frame_to_tensor
 from .config import ModelConfig, TemporalConfig
 from .data.letterbox import letterbox_params
 from .models import TransVisDrone, build_model
-from .postprocess import postprocess
 from .stream import STAGES, StreamingDetector, TorchStreamBackend
 from .stream_cache import Ring
-from .stream_temporal import all_frames_block, newest_frame_block, plan_block
+from .stream_temporal import newest_frame_block, plan_block
 
 
 def synthetic_frames(count: int, size: int, seed: int = 0) -> list[np.ndarray]:
@@ -122,17 +121,13 @@ def _engine_mode(name: str, engine: StreamingDetector, batch: int) -> Mode:
     return Mode(name, lambda frame: engine.update([frame] * batch), engine.timings)
 
 
-def _clip_mode(name: str, model: TransVisDrone, cfg: BenchConfig, sliding: bool) -> Mode:
-    """The clip model: per frame on its sliding clip, or per T frames on the T new ones; names ending in
-    `_kernels` run the temporal blocks with the engine's window attention."""
-    if name.endswith("_kernels"):
-        def mix(feats: list[torch.Tensor]) -> list[torch.Tensor]:
-            return [all_frames_block(block, x) for block, x in zip(model.temporal, feats, strict=True)]
-    else:
-        mix = model.mix
+def _clip_mode(name: str, model: TransVisDrone, cfg: BenchConfig, sliding: bool, temporal: AllFrames) -> Mode:
+    """The clip model, whole clips through backbone, neck and `temporal`: per frame on its sliding clip
+    (`sliding`), or per T frames on the T new ones (every frame of the clip scored)."""
     t, device = model.num_frames, torch.device(cfg.device)
     dtype = torch.float16 if cfg.half else torch.float32
     box = letterbox_params((cfg.img_size, cfg.img_size), cfg.img_size, max(model.strides))
+    settings = InferenceSettings(cfg.img_size)
     stages, recent = _Stages(device), []
 
     @torch.inference_mode()
@@ -147,12 +142,12 @@ def _clip_mode(name: str, model: TransVisDrone, cfg: BenchConfig, sliding: bool)
         elif len(recent) < t:
             return
         clip = torch.stack(recent, dim=1).flatten(0, 1)  # B*T,3,H,W
-        feats = stages.run("backbone_neck", lambda: model.extract(clip))
-        mixed = stages.run("temporal", lambda: mix(feats))
-        raw = stages.run("head", lambda: model.head(mixed))
-        keep = [r.view(cfg.batch, t, *r.shape[1:])[:, -1] if sliding else r for r in raw]
+        feats = stages.run("backbone_neck", lambda: [f.view(cfg.batch, t, *f.shape[1:]) for f in model.extract(clip)])
+        mixed = stages.run("temporal", lambda: temporal(model, feats))  # per level [B, T, C, H, W]
+        kept = [m[:, -1] if sliding else m.flatten(0, 1) for m in mixed]
+        raw = stages.run("head", lambda: model.head(kept))
         count = cfg.batch if sliding else cfg.batch * t
-        stages.run("nms", lambda: postprocess(keep, model.head.anchors, model.strides, [box] * count))
+        stages.run("nms", lambda: decode(raw, model.head.anchors, model.strides, [box] * count, settings))
         if not sliding:
             recent.clear()
 
@@ -169,16 +164,17 @@ def build_modes(cfg: BenchConfig, workdir: str) -> tuple[list[Mode], dict[str, s
         else None
     makers: dict[str, Callable[[], Mode]] = {
         "yolov5": lambda: _engine_mode("yolov5", StreamingDetector.from_model(bench_model(cfg, 1), **kw), b),
-        "naive_sliding": lambda: _clip_mode("naive_sliding", model, cfg, sliding=True),
-        "naive_sliding_kernels": lambda: _clip_mode("naive_sliding_kernels", model, cfg, sliding=True),
+        "naive_sliding": lambda: _clip_mode("naive_sliding", model, cfg, True, AllFrames()),
+        "naive_sliding_kernels": lambda: _clip_mode("naive_sliding_kernels", model, cfg, True, AllFrames(kernels=True)),
         "streaming": lambda: _engine_mode("streaming", StreamingDetector.from_model(model, **kw), b),
         "streaming_uncached": lambda: _engine_mode("streaming_uncached",
                                                    StreamingDetector(_FeatureRingBackend(model), **kw), b),
         "streaming_causal": lambda: _engine_mode("streaming_causal", StreamingDetector.from_model(causal, **kw), b),
         "streaming_causal_cached": lambda: _engine_mode(
             "streaming_causal_cached", StreamingDetector.from_model(causal, cache_layers=True, **kw), b),
-        "non_overlapping": lambda: _clip_mode("non_overlapping", model, cfg, sliding=False),
-        "non_overlapping_kernels": lambda: _clip_mode("non_overlapping_kernels", model, cfg, sliding=False),
+        "non_overlapping": lambda: _clip_mode("non_overlapping", model, cfg, False, AllFrames()),
+        "non_overlapping_kernels": lambda: _clip_mode("non_overlapping_kernels", model, cfg, False,
+                                                      AllFrames(kernels=True)),
         "onnxruntime": lambda: _onnx_mode(model, cfg, workdir, kw),
     }
     modes, skipped = [], {}

@@ -18,43 +18,23 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from .api import Detector, frame_to_tensor
+from .api import Detector
+from .clip_runner import ClipRunner, InferenceSettings
 from .data.clips import clip_indices, eval_frames
-from .data.letterbox import Letterbox, letterbox_params
+from .data.letterbox import letterbox_params
 from .data.video import Video
 from .errors import DataError
-from .flip_augment import merge_mirrors, with_mirrors
 from .metrics_frames import FramePredictions, FrameTruth
-from .postprocess import Detections, postprocess
-from .verifier import at_source_size, verify
+from .postprocess import Detections
+from .verifier import at_source_size
 
-__all__ = ["EvalResult", "EvalSettings", "detect_video", "evaluate_videos", "scored_frames"]
+__all__ = ["EvalResult", "detect_video", "eval_settings", "evaluate_videos", "scored_frames"]
 
 
-@dataclass(frozen=True)
-class EvalSettings:
-    """Inference settings of an evaluation.
-
-    Attributes:
-        img_size: Longer side of the network input, in pixels; None runs each video at its own
-            resolution (padded to the stride, never resized), for weights trained with
-            `DataConfig.native_windows`.
-        conf: Score threshold before NMS (low, so the PR curve reaches high recall); with a
-            verifier, of the fused score.
-        iou: NMS IoU threshold.
-        batch_size: Frames per backbone batch and clips per temporal batch.
-        max_detections: Detections kept per frame.
-        classes: Score only detections of these class indices (None: all).
-        augment: Horizontal-flip test-time augmentation (`flip_augment`; twice the compute).
-    """
-
-    img_size: int | None = 640
-    conf: float = 0.001
-    iou: float = 0.6
-    batch_size: int = 8
-    max_detections: int = 300
-    classes: tuple[int, ...] | None = None
-    augment: bool = False
+def eval_settings(**overrides: object) -> InferenceSettings:
+    """The settings of an evaluation: `InferenceSettings` with a score threshold of 0.001 and NMS IoU
+    0.6 (YOLOv5's val: the precision-recall curve reaches high recall), updated by `overrides`."""
+    return InferenceSettings(**{"conf": 0.001, "iou": 0.6, **overrides})
 
 
 @dataclass
@@ -104,52 +84,28 @@ def _read(video: Video, index: int) -> np.ndarray:
     return frame
 
 
-def _run_clips(detector: Detector, store: dict[int, list[torch.Tensor]], clips: list[list[int]],
-               box: Letterbox, settings: EvalSettings, images: dict[int, np.ndarray]) -> list[Detections]:
-    """Temporal blocks, head, NMS (and the verifier) for B clips whose frames' features are in `store`.
-
-    `store` maps a frame index to its per-level features Tensor[V, C_l, H_l, W_l] of V views (the
-    frame; with `settings.augment` also its mirror image); `images` to the frame itself (kept for
-    a detector with a verifier only).
-    """
-    model, t = detector.model, detector.cfg.num_frames
-    levels = len(next(iter(store.values())))
-    feats = [torch.stack([store[i][level] for clip in clips for i in clip]).transpose(0, 1).flatten(0, 1)
-             for level in range(levels)]  # per level [V*B*T, C, H, W], view-major
-    mixed = model.mix(feats)
-    last = [x.view(-1, t, *x.shape[1:])[:, -1] for x in mixed]  # per level [V*B, C, H, W]
-    raw = model.head(last)
-    if settings.augment:
-        raw = merge_mirrors(raw)
-    verifier = detector.verifier
-    results = postprocess(raw, model.head.anchors, detector.cfg.strides, [box] * len(clips), settings.conf,
-                          settings.iou, settings.max_detections, settings.classes)
-    if verifier is None:
-        return results
-    return [verify(verifier, [images[i] for i in clip], det, settings.conf) for clip, det in zip(clips, results,
-                                                                                                strict=True)]
-
-
 @torch.inference_mode()
 def detect_video(detector: Detector, video: Video, frames: Sequence[int],
-                 settings: EvalSettings = EvalSettings(), on_scored: Callable[[int], None] | None = None
+                 settings: InferenceSettings | None = None, on_scored: Callable[[int], None] | None = None
                  ) -> tuple[list[Detections], int]:
     """Detections of `frames` of one video, each on its causal clip, with cached per-frame features.
 
     Args:
-        detector: The model (eval mode) and its device.
+        detector: The model (eval mode), its device and optional verifier.
         video: The video; frames are read in increasing order, each at most once.
         frames: Scored frames, increasing.
-        settings: Input size, thresholds and batch size.
+        settings: Input size, thresholds and batch size (default `eval_settings()`).
         on_scored: Called with the number of frames just scored (progress).
 
     Returns:
         (one `Detections` per scored frame in original-frame pixels, frames run through backbone + neck).
     """
+    settings = settings or eval_settings()
+    runner = ClipRunner(detector.model, settings, detector.verifier)
     clips = [clip_indices(f, detector.cfg.num_frames, 1) for f in frames]
     needed = sorted({i for clip in clips for i in clip})
     box = letterbox_params(video.frame_size, settings.img_size, max(detector.cfg.strides), square=False)
-    store: dict[int, list[torch.Tensor]] = {}
+    store: dict[int, list[torch.Tensor]] = {}  # frame -> per level Tensor[V, C, H, W]
     images: dict[int, np.ndarray] = {}
     results: list[Detections] = []
     ready = 0  # clips[:ready] have every frame's features
@@ -158,20 +114,20 @@ def detect_video(detector: Detector, video: Video, frames: Sequence[int],
         read = {i: _read(video, i) for i in chunk}
         if detector.verifier is not None:
             images.update({i: at_source_size(frame, video.frame_size) for i, frame in read.items()})
-        batch = torch.stack([frame_to_tensor(read[i], box) for i in chunk]).to(detector.device)
-        if settings.augment:
-            batch = with_mirrors(batch)
-        views = [x.view(-1, len(chunk), *x.shape[1:]).transpose(0, 1) for x in detector.model.extract(batch)]
-        for i, *levels in zip(chunk, *views, strict=True):  # per level [V, C, H, W]
-            store[i] = levels
+        feats = runner.extract([read[i] for i in chunk], box)  # per level [V, N, C, H, W]
+        for n, i in enumerate(chunk):
+            store[i] = [level[:, n] for level in feats]
         while ready < len(clips) and clips[ready][-1] <= chunk[-1]:
             ready += 1
         final = start + settings.batch_size >= len(needed)
         while ready - len(results) >= settings.batch_size or (final and ready > len(results)):
-            batch_clips = clips[len(results):min(ready, len(results) + settings.batch_size)]
-            results += _run_clips(detector, store, batch_clips, box, settings, images)
+            batch = clips[len(results):min(ready, len(results) + settings.batch_size)]
+            levels = [torch.stack([torch.stack([store[i][level] for i in clip], dim=1) for clip in batch], dim=1)
+                      for level in range(len(feats))]  # per level [V, B, T, C, H, W]
+            clip_images = [[images[i] for i in clip] for clip in batch] if detector.verifier is not None else None
+            results += runner.detect(levels, [box] * len(batch), clip_images)
             if on_scored is not None:
-                on_scored(len(batch_clips))
+                on_scored(len(batch))
         if len(results) < len(clips):  # drop features no pending clip needs
             for i in [i for i in store if i < clips[len(results)][0]]:
                 del store[i]
@@ -186,7 +142,7 @@ def _frame_pair(video: Video, frame: int, det: Detections) -> tuple[FrameTruth, 
 
 
 def evaluate_videos(detector: Detector, videos: Sequence[Video], every: int = 1,
-                    settings: EvalSettings = EvalSettings(), progress: bool = True) -> EvalResult:
+                    settings: InferenceSettings | None = None, progress: bool = True) -> EvalResult:
     """Run the detector over every video and pair its detections with the ground truth.
 
     Args:
@@ -194,7 +150,7 @@ def evaluate_videos(detector: Detector, videos: Sequence[Video], every: int = 1,
         videos: The split's videos.
         every: Score every `every`-th frame of interest (`frame % every == 0`); earlier frames
             still serve as clip context.
-        settings: Input size, thresholds and batch size.
+        settings: Input size, thresholds and batch size (default `eval_settings()`).
         progress: Show a progress bar of scored frames and videos done.
 
     Returns:

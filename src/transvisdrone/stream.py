@@ -19,14 +19,14 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 import torch
 
-from .api import frame_to_tensor
+from .clip_runner import InferenceSettings, decode, frame_to_tensor, verify_all
 from .data.letterbox import Letterbox, letterbox_params
 from .errors import ConfigError, DataError
-from .flip_augment import merge_mirrors, with_mirrors
+from .flip_augment import with_mirrors
 from .models import TransVisDrone
-from .postprocess import Detections, postprocess
+from .postprocess import Detections
 from .stream_cache import ExactLevelCache, LayerLevelCache
-from .verifier import ClipVerifier, verify
+from .verifier import ClipVerifier
 
 if TYPE_CHECKING:
     from .sources import SourceFrame
@@ -132,7 +132,8 @@ class StreamingDetector:
             img_size, square = max(backend.input_size), True
         self.img_size = img_size
         self.square = num_streams > 1 if square is None else square
-        self.conf, self.iou, self.max_detections, self.classes = conf, iou, max_detections, classes
+        self.settings = InferenceSettings(img_size, conf, iou, max_detections, num_streams,
+                                          None if classes is None else tuple(classes), augment)
         self.profile = profile
         self.timings = dict.fromkeys(STAGES if verifier is None else (*STAGES, "verify"), 0.0)
         self.reset()
@@ -198,18 +199,14 @@ class StreamingDetector:
             feats = self.backend.mix(feats, fresh)
         with self._stage("head"):
             raw = self.backend.head(feats)
-            if self.augment:
-                raw = merge_mirrors(raw)
         with self._stage("nms"):
-            results = postprocess(raw, self.backend.anchors, self.backend.strides, boxes, self.conf, self.iou,
-                                  self.max_detections, self.classes)
+            results = decode(raw, self.backend.anchors, self.backend.strides, boxes, self.settings)
         if self.verifier is None:
             return results
         with self._stage("verify"):
             for recent, frame in zip(self._recent, frames, strict=True):
                 recent.append(frame)
-            return [verify(self.verifier, list(recent), det, self.conf)
-                    for recent, det in zip(self._recent, results, strict=True)]
+            return verify_all(self.verifier, results, self._recent, self.settings.conf)
 
     def __call__(self, frame: np.ndarray) -> Detections:
         """The next frame of a single-stream engine -> its `Detections`."""

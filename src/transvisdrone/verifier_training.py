@@ -23,7 +23,7 @@ from .api import Detector
 from .data.clips import clip_indices
 from .data.video import Video
 from .errors import DataError
-from .evaluation import EvalSettings, detect_video, scored_frames
+from .evaluation import detect_video, eval_settings, scored_frames
 from .json_file import check_expansion
 from .track import iou_matrix
 from .verifier import ClipVerifier, VerifierConfig, at_source_size, box_log_sides, crop_windows, crops_to_tensor
@@ -85,7 +85,7 @@ def harvest_crops(detector: Detector, videos: Sequence[Video], cfg: VerifierConf
         progress: Show a progress bar over the scored frames.
     """
     alone = Detector(detector.model, detector.device)
-    settings = EvalSettings(img_size=img_size, conf=conf, classes=classes)
+    settings = eval_settings(img_size=img_size, conf=conf, classes=classes)
     rng = np.random.default_rng(seed)
     parts: dict[str, list[np.ndarray]] = {f.name: [] for f in fields(CropSet) if f.name != "names"}
     plan = [scored_frames(video, every) for video in videos]

@@ -114,7 +114,7 @@ def _evaluate(args: argparse.Namespace
     from ..api import Detector
     from ..data.dataset_yaml import load_dataset_spec
     from ..data.sources import load_split
-    from ..evaluation import EvalSettings, evaluate_videos
+    from ..evaluation import eval_settings, evaluate_videos
     from ..predictions_file import write_predictions_file
     from ..weights import default_img_size, weights_or_shipped
 
@@ -128,7 +128,7 @@ def _evaluate(args: argparse.Namespace
         raise ConfigError(f"{args.data}: no split {args.split!r}; it has {', '.join(spec.splits) or 'none'}")
     detector = Detector.from_weights(args.weights, args.device, verifier)
     videos = load_split(spec, args.split, args.cache_dir, cache_max_side=args.cache_max_side)
-    settings = EvalSettings(img_size=args.img, conf=args.conf, iou=args.iou, batch_size=args.batch,
+    settings = eval_settings(img_size=args.img, conf=args.conf, iou=args.iou, batch_size=args.batch,
                             classes=detector.cfg.class_indices(args.classes), augment=args.augment)
     result = evaluate_videos(detector, videos, args.every, settings, progress=not args.no_progress)
     write_predictions_file(args.out / "predictions.json", result.truths, result.predictions, result.fps)

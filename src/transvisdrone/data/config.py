@@ -120,7 +120,7 @@ class DataConfig:
         native_windows: Train on windows of at most img_size x img_size cut from the frames at
             their own scale (`windows.py`) instead of whole frames shrunk to img_size, so small
             objects keep their pixels; the detector is then run at each video's own resolution
-            (`EvalSettings(img_size=None)`). Frames come at their stored scale, so `cache_max_side` must
+            (`eval_settings(img_size=None)`). Frames come at their stored scale, so `cache_max_side` must
             not shrink them (set it to the largest frame side, or leave it unset).
         on_error: "raise" stops at the first bad video or box; "skip" drops it with a warning count.
         seed: Base seed of all sampling and augmentation draws.

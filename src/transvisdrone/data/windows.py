@@ -6,7 +6,7 @@ loses what little it has. With `DataConfig.native_windows` training keeps each f
 and shows the detector a window of it (the same window on every frame of the clip, so motion is
 kept), placed at random among the windows that hold all of the frame of interest's boxes; a frame
 no larger than the input is used whole. Inference then runs each video at its own resolution
-(`EvalSettings(img_size=None)`), so objects are as large as in training.
+(`eval_settings(img_size=None)`), so objects are as large as in training.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ import torch
 
 from ..api import Detector
 from ..data.video import Video
-from ..evaluation import EvalSettings, evaluate_videos
+from ..evaluation import eval_settings, evaluate_videos
 from ..metrics import Metrics, evaluate
 from ..models import TransVisDrone
 
@@ -17,6 +17,6 @@ def validate(model: TransVisDrone, videos: list[Video], device: torch.device, im
     """AP50 and best-F1 P/R of `model` on every `every`-th labelled frame of `videos` (the paper's
     protocol), each frame's backbone + neck computed once, at `img_size` or, when it is None, at each
     video's own resolution. Leaves `model` in eval mode."""
-    settings = EvalSettings(img_size=img_size, conf=conf, iou=iou)
+    settings = eval_settings(img_size=img_size, conf=conf, iou=iou)
     result = evaluate_videos(Detector(model, device), videos, every, settings, progress=False)
     return evaluate(result.truths, result.predictions)
