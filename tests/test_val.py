@@ -226,7 +226,7 @@ def test_the_verifier_crops_frames_of_a_shrunk_cache_at_the_source_size(synth_ya
     video = load_split(load_dataset_spec(synth_yaml), "val", str(tmp_path / "cache"), cache_max_side=64)[0]
     assert video.frame(0).shape[:2] == (48, 64) and video.frame_size == (96, 128)
     seen = []
-    monkeypatch.setattr(clip_runner, "verify", lambda model, frames, det, conf: seen.append(frames) or det)
+    monkeypatch.setattr(clip_runner, "verify_clips", lambda model, clips, dets, conf: seen.extend(clips) or dets)
     detector = Detector(Detector.from_weights(weights).model, verifier=ClipVerifier(VerifierConfig(num_frames=3)))
     detect_video(detector, video, [0, 6], eval_settings(img_size=128))
     assert len(seen) == 2 and all(f.shape[:2] == (96, 128) for frames in seen for f in frames)

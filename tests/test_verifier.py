@@ -25,6 +25,7 @@ from transvisdrone.verifier import (
     load_verifier,
     save_verifier,
     verify,
+    verify_clips,
 )
 from transvisdrone.weights import save_weights
 
@@ -103,6 +104,22 @@ def test_verify_rescores_the_best_detections_and_drops_the_rest() -> None:
     assert kept.scores == pytest.approx([0.6, 0.3])
     assert kept.boxes_xyxy.tolist() == [[60, 40, 80, 60], [62, 42, 78, 58]]
     assert len(verify(model, frames, detections, conf=0.2, top=1)) == 0  # only the best (vetoed) one looked at
+
+
+def test_verify_clips_batches_equal_one_clip_at_a_time() -> None:
+    torch.manual_seed(0)
+    model = ClipVerifier(VerifierConfig(num_frames=2, size=16, width=4)).eval()
+    clips = [[frame_with_square(60, 40, 80, 60)] * 2, [frame_with_square(10, 10, 30, 30)] * 2,
+             [frame_with_square(50, 50, 70, 70)] * 2]
+    boxes = np.array([[60, 40, 80, 60], [0, 0, 10, 10], [10, 10, 30, 30]], np.float32)
+    detections = [Detections(boxes, np.array([0.6, 0.9, 0.3], np.float32), np.zeros(3, np.int64)),
+                  Detections(np.zeros((0, 4), np.float32), np.zeros(0, np.float32), np.zeros(0, np.int64)),
+                  Detections(boxes[:2], np.array([0.05, 0.5], np.float32), np.zeros(2, np.int64))]
+    batched = verify_clips(model, clips, detections, conf=0.1)
+    for clip, det, got in zip(clips, detections, batched, strict=True):
+        one = verify(model, clip, det, conf=0.1)
+        assert got.boxes_xyxy.tolist() == one.boxes_xyxy.tolist()
+        assert got.scores == pytest.approx(one.scores, abs=1e-6)
 
 
 def test_verifier_file_round_trip_and_clear_errors(tmp_path: Path) -> None:

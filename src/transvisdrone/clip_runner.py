@@ -28,7 +28,7 @@ from .flip_augment import merge_mirrors, with_mirrors
 from .models import TransVisDrone
 from .postprocess import Detections, postprocess
 from .stream_temporal import BlockPlan, all_frames_block, newest_frame_block, plan_block
-from .verifier import ClipVerifier, verify
+from .verifier import ClipVerifier, verify_clips
 
 
 @dataclass(frozen=True)
@@ -134,7 +134,7 @@ def verify_all(verifier: ClipVerifier | None, detections: list[Detections],
     (oldest first, at the resolution the boxes are in); unchanged without a verifier."""
     if verifier is None:
         return detections
-    return [verify(verifier, list(images), det, conf) for images, det in zip(clip_images, detections, strict=True)]
+    return verify_clips(verifier, clip_images, detections, conf)
 
 
 class ClipRunner:

@@ -144,14 +144,21 @@ def crops_to_tensor(crops: np.ndarray) -> torch.Tensor:
 
 
 @torch.inference_mode()
+def crop_probabilities(model: ClipVerifier, crops: np.ndarray, boxes_xyxy: np.ndarray) -> np.ndarray:
+    """Array[N] float32: the verifier's drone probability of crop clips Array[N, T, S, S, 3] (uint8 BGR)
+    of boxes Array[N, 4] (source pixels)."""
+    if not len(boxes_xyxy):
+        return np.zeros(0, np.float32)
+    device = next(model.parameters()).device
+    sides = torch.from_numpy(box_log_sides(boxes_xyxy)).to(device)
+    return torch.sigmoid(model.eval()(crops_to_tensor(crops).to(device), sides)).float().cpu().numpy()
+
+
 def drone_probabilities(model: ClipVerifier, frames: Sequence[np.ndarray], boxes_xyxy: np.ndarray) -> np.ndarray:
     """Array[N] float32: the verifier's probability that each box of the clip's last frame is a drone."""
     if not len(boxes_xyxy):
         return np.zeros(0, np.float32)
-    device = next(model.parameters()).device
-    crops = crops_to_tensor(crop_windows(frames, boxes_xyxy, model.cfg)).to(device)
-    sides = torch.from_numpy(box_log_sides(boxes_xyxy)).to(device)
-    return torch.sigmoid(model.eval()(crops, sides)).float().cpu().numpy()
+    return crop_probabilities(model, crop_windows(frames, boxes_xyxy, model.cfg), boxes_xyxy)
 
 
 def fuse_scores(scores: np.ndarray, probabilities: np.ndarray, power: float) -> np.ndarray:
@@ -175,13 +182,29 @@ def verify(model: ClipVerifier, frames: Sequence[np.ndarray], detections: Detect
     Returns:
         `Detections` with fused scores >= conf, best first.
     """
-    best = np.argsort(-detections.scores, kind="stable")[:top]
-    best = best[detections.scores[best] >= conf]
-    fused = fuse_scores(detections.scores[best], drone_probabilities(model, frames, detections.boxes_xyxy[best]),
-                        model.cfg.power)
-    order = np.argsort(-fused, kind="stable")
-    order = order[fused[order] >= conf]
-    return Detections(detections.boxes_xyxy[best][order], fused[order], detections.classes[best][order])
+    return verify_clips(model, [frames], [detections], conf, top)[0]
+
+
+def verify_clips(model: ClipVerifier, clips: Sequence[Sequence[np.ndarray]], detections: Sequence[Detections],
+                 conf: float, top: int = 20) -> list[Detections]:
+    """`verify` for the last frames of several clips, with all their crops in one verifier batch."""
+    chosen = []
+    for det in detections:
+        best = np.argsort(-det.scores, kind="stable")[:top]
+        chosen.append(best[det.scores[best] >= conf])
+    boxes = [det.boxes_xyxy[best] for det, best in zip(detections, chosen, strict=True)]
+    crops = [crop_windows(frames, b, model.cfg) for frames, b in zip(clips, boxes, strict=True) if len(b)]
+    probabilities = crop_probabilities(model, np.concatenate(crops), np.concatenate(boxes)) if crops \
+        else np.zeros(0, np.float32)
+    results, start = [], 0
+    for det, best in zip(detections, chosen, strict=True):
+        p = probabilities[start:start + len(best)]
+        start += len(best)
+        fused = fuse_scores(det.scores[best], p, model.cfg.power)
+        order = np.argsort(-fused, kind="stable")
+        order = order[fused[order] >= conf]
+        results.append(Detections(det.boxes_xyxy[best][order], fused[order], det.classes[best][order]))
+    return results
 
 
 def save_verifier(model: ClipVerifier, path: str | Path, metadata: dict[str, str] | None = None) -> None:
