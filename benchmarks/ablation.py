@@ -55,7 +55,7 @@ from transvisdrone.metrics import Curves, evaluate
 from transvisdrone.metrics_frames import FramePredictions, FrameTruth
 from transvisdrone.stream import StreamingDetector
 from transvisdrone.verifier import ClipVerifier
-from transvisdrone.weights import read_metadata, trained_img_size, trained_native
+from transvisdrone.weights import inference_setup, read_metadata
 
 ROOT = Path(__file__).resolve().parents[1]
 ARMS = ("t1", "t3", "t5", "t5-inconsistent", "t5-256")
@@ -190,9 +190,9 @@ def arm_fps(run: Path, augment: bool = False) -> float:
     """Single-stream FPS of `run` on the timed frames (`visible_frames`): from the 320 px cache at its
     trained input size or, for a run on native windows, at full size and the frames' own size."""
     weights = run / "best.safetensors"
-    native = trained_native(weights)
+    native = inference_setup(weights).native_resolution
     return stream_fps(Detector.from_weights(weights), visible_frames(native),
-                      None if native else trained_img_size(weights), augment)
+                      None if native else inference_setup(weights).img_size, augment)
 
 
 def peer_fps(weights: str, fps_frames: list[np.ndarray]) -> float:
@@ -217,7 +217,7 @@ def row_name(run: Path, augment: bool, img_size: int | None = None) -> str:
 def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video], out: Path,
                  augment: bool = False, img_size: int | None = None, native: bool = False) -> dict[str, object]:
     """Score `run` at its trained input size, or at `img_size` (the row's `img_size` then, its
-    `trained_img_size` the weights'), or with `native` at each video's own resolution (`videos` then
+    the weights' trained `img_size`), or with `native` at each video's own resolution (`videos` then
     read from the source files); a run folder that holds only its weights (its training log
     gone) keeps the training budget of its earlier row in `out`, and an average of weights files
     (`transvisdrone average-weights`), which has no training of its own, only its input size and
@@ -226,7 +226,7 @@ def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video],
     detector = Detector.from_weights(weights)
     earlier = out / f"{run.name}.json"
     if "averaged_from" in read_metadata(weights):
-        budget = {**dict.fromkeys(BUDGET_KEYS), "img_size": trained_img_size(weights),
+        budget = {**dict.fromkeys(BUDGET_KEYS), "img_size": inference_setup(weights).img_size,
                   "num_frames": detector.cfg.num_frames}
     elif not (run / "results.csv").is_file() and earlier.is_file():
         budget = {k: json.loads(earlier.read_text())[k] for k in BUDGET_KEYS}
@@ -309,7 +309,7 @@ def evaluate_runs(runs: list[Path], peer: str | None, every: int, out: Path, aug
     source_videos = functools.cache(lambda: validation_videos(native=True))  # opened once, if a run needs them
 
     def score_run(run: Path) -> dict[str, object]:
-        native = trained_native(run / "best.safetensors") and not img_size
+        native = inference_setup(run / "best.safetensors").native_resolution and not img_size
         return evaluate_arm(run, source_videos() if native else videos, every, objects, out, augment, img_size,
                             native)
 

@@ -37,7 +37,7 @@ from transvisdrone.evaluation import detect_video, eval_settings, scored_frames
 from transvisdrone.metrics_frames import FramePredictions, FrameTruth
 from transvisdrone.predictions_file import write_predictions_file
 from transvisdrone.verifier import ClipVerifier, VerifierConfig, load_verifier, verify
-from transvisdrone.weights import trained_img_size
+from transvisdrone.weights import inference_setup
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -61,7 +61,7 @@ def evaluate_split(model: ClipVerifier, weights: Path, every: int, name: str, re
                    augment: bool = False, rows_dir: Path = ROWS) -> None:
     """Score the val split with the detector alone and with `model`, in one pass over the videos."""
     detector = Detector.from_weights(weights)
-    settings = eval_settings(img_size=trained_img_size(weights), classes=(DRONE,), augment=augment)
+    settings = eval_settings(img_size=inference_setup(weights).img_size, classes=(DRONE,), augment=augment)
     videos = validation_videos(native=True)
     objects = {v.name: v for v in validation_videos(DATA_CONFUSER_CLASSES) if is_confuser(v.name)}
     truths, alone, checked = [], [], []
@@ -101,8 +101,8 @@ def measure_fps(model: ClipVerifier, weights: Path, name: str) -> None:
     verified row beside, not in, its FPS column."""
     frames = visible_frames(native=True)
     detector = Detector.from_weights(weights)
-    alone = stream_fps(detector, frames, trained_img_size(weights))
-    checked = stream_fps(detector, frames, trained_img_size(weights), verifier=model)
+    alone = stream_fps(detector, frames, inference_setup(weights).img_size)
+    checked = stream_fps(detector, frames, inference_setup(weights).img_size, verifier=model)
     row = json.loads((ROWS / f"{name}.json").read_text())
     # frames at the source size, unlike the table's FPS column (320 px cached frames): kept apart
     row.update({"fps_source_frames": checked, "fps_source_frames_detector_alone": alone,

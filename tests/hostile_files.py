@@ -197,6 +197,14 @@ def safetensors_corpus(folder: Path) -> dict[str, Path]:
     files["weights-config-not-json"] = folder / "weights-config-not-json.safetensors"
     save_file(tensors, files["weights-config-not-json"], metadata={"format": "transvisdrone-weights",
                                                                    "model_config": "{"})
+    setups = {"verifier-path-traversal": {"verifier": "../../evil.safetensors"}, "img_size-1e9": {"img_size": 10**9},
+              "unknown-key": {"evil": 1}, "wrong-version": {"version": 99}}
+    for name, change in setups.items():
+        files[f"inference-{name}"] = folder / f"inference-{name}.safetensors"
+        setup = {"version": 1, "img_size": 320, "native_resolution": False, "verifier": None, **change}
+        save_file(tensors, files[f"inference-{name}"], metadata={"format": "transvisdrone-weights",
+                                                                 "model_config": cfg.to_json(),
+                                                                 "inference": json.dumps(setup)})
     for name, changed in (("missing-tensor", dict(list(tensors.items())[1:])),
                           ("extra-tensor", {**tensors, "evil": torch.zeros(1)})):
         files[f"weights-{name}"] = folder / f"weights-{name}.safetensors"

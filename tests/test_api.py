@@ -1,5 +1,7 @@
 """The Detector API: predict on frames, clip fallback, agreement with the clip model."""
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -9,7 +11,7 @@ from transvisdrone.clip_runner import frame_to_tensor
 from transvisdrone.config import ModelConfig
 from transvisdrone.data.clips import clip_indices
 from transvisdrone.data.letterbox import letterbox_params
-from transvisdrone.errors import ConfigError
+from transvisdrone.errors import ConfigError, WeightsError
 from transvisdrone.postprocess import postprocess
 
 
@@ -72,3 +74,49 @@ def test_classes_are_chosen_by_name_or_index():
     assert {0, 1} <= set(np.concatenate([d.classes for d in every]).tolist())
     for all_classes, only in zip(every, birds, strict=True):
         assert only.classes.tolist() == [1] * len(only) and len(only) == int((all_classes.classes == 1).sum())
+
+
+@pytest.mark.parametrize("trained", [320, 256])
+def test_from_weights_runs_at_the_size_the_weights_were_trained_at(trained, tmp_path, monkeypatch):
+    import transvisdrone.clip_runner as clip_runner
+    from transvisdrone.inference_setup import InferenceSetup
+    from transvisdrone.models import build_model
+    from transvisdrone.weights import save_weights
+
+    path = tmp_path / "w.safetensors"
+    save_weights(build_model(ModelConfig.preset("n", num_frames=2, width_multiple=0.125)), path,
+                 metadata=InferenceSetup(trained).to_metadata())
+    sizes = []
+    original = clip_runner.frame_to_tensor
+    monkeypatch.setattr(clip_runner, "frame_to_tensor", lambda frame, box: sizes.append(box.input_size)
+                        or original(frame, box))
+    frames = [np.zeros((480, 640, 3), np.uint8)] * 2
+    detector = Detector.from_weights(path)
+    detector.predict(frames)
+    list(detector.stream(frames))
+    assert {width for _, width in sizes} == {trained}  # 640x480 letterboxed to the trained longer side
+    sizes.clear()
+    detector.predict(frames, img_size=128)  # an explicit size overrides the weights' own
+    assert {width for _, width in sizes} == {128}
+
+
+def test_weights_name_their_verifier_and_from_weights_loads_it_for_any_path(tmp_path):
+    from transvisdrone.inference_setup import InferenceSetup
+    from transvisdrone.models import build_model
+    from transvisdrone.verifier import ClipVerifier, VerifierConfig, save_verifier
+    from transvisdrone.weights import save_weights
+
+    model = build_model(ModelConfig.preset("n", num_frames=2, width_multiple=0.125))
+    save_verifier(ClipVerifier(VerifierConfig(num_frames=2, width=4)), tmp_path / "v.safetensors")
+    setup = InferenceSetup(320, verifier="v.safetensors")
+    save_weights(model, tmp_path / "w.safetensors", metadata=setup.to_metadata())
+    assert Detector.from_weights(tmp_path / "w.safetensors").verifier.cfg.width == 4
+    assert Detector.from_weights(tmp_path / "w.safetensors", verifier=False).verifier is None
+    (tmp_path / "v.safetensors").unlink()
+    with pytest.raises(WeightsError, match=r"w.safetensors: the verifier these weights name, .*v.safetensors, is miss"):
+        Detector.from_weights(tmp_path / "w.safetensors")
+    for hostile in ("../v.safetensors", "/etc/passwd", ".hidden"):
+        save_weights(model, tmp_path / "bad.safetensors", metadata={"inference": json.dumps(
+            {"version": 1, "img_size": 320, "native_resolution": False, "verifier": hostile})})
+        with pytest.raises(WeightsError, match="inference verifier must be a file name beside the weights"):
+            Detector.from_weights(tmp_path / "bad.safetensors")

@@ -124,10 +124,11 @@ def test_shipped_weights_are_the_default():
     from transvisdrone.api import Detector
     from transvisdrone.weights import read_metadata, shipped_weights
 
-    detector = Detector.from_weights()
+    detector = Detector.shipped()
     assert detector.cfg.num_frames == 5 and detector.cfg.names == ["drone"]
-    meta = read_metadata(shipped_weights())
-    assert "Svanström" in meta["trained_on"] and meta["img_size"] == "320"
+    assert "Svanström" in read_metadata(shipped_weights())["trained_on"] and detector.setup.img_size == 320
     assert shipped_weights().stat().st_size <= 20 * 2**20
     assert detector.verifier is not None and detector.verifier.cfg.num_frames == 5  # the shipped verifier
-    assert Detector.from_weights(shipped_weights()).verifier is None  # named weights run alone
+    for same in (Detector.from_weights(), Detector.from_weights(shipped_weights())):  # one behaviour for every path
+        assert same.setup == detector.setup and same.verifier is not None
+    assert Detector.from_weights(shipped_weights(), verifier=False).verifier is None

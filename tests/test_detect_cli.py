@@ -147,11 +147,11 @@ def engine_arguments(monkeypatch) -> list[dict]:
 
 
 def test_weights_default_to_the_shipped_ones_at_their_trained_size(setup, tmp_path, monkeypatch):
-    from transvisdrone.weights import shipped_weights, trained_img_size
+    from transvisdrone.weights import inference_setup, shipped_weights
 
     engines = engine_arguments(monkeypatch)
     assert main(["detect", str(setup[1]), "--out", str(tmp_path), "--max-frames", "3", "--no-progress"]) == 0
-    assert [e["img_size"] for e in engines] == [trained_img_size(shipped_weights())]
+    assert [e["img_size"] for e in engines] == [inference_setup(shipped_weights()).img_size] == [320]
     assert len((tmp_path / "clip.jsonl").read_text().splitlines()) == 3
 
 
@@ -183,14 +183,15 @@ def test_augment_equals_the_python_api_and_is_refused_with_onnxruntime(setup, tm
 def test_weights_trained_on_native_windows_run_at_each_frames_own_size(setup, tmp_path, monkeypatch):
     from safetensors.torch import load_file, save_file
 
+    from transvisdrone.inference_setup import InferenceSetup
     from transvisdrone.stream import StreamingDetector
-    from transvisdrone.weights import default_img_size, read_metadata
+    from transvisdrone.weights import inference_setup, read_metadata
 
     weights, video, frames = setup
     native = tmp_path / "native.safetensors"
-    save_file(load_file(str(weights)), str(native), metadata={**read_metadata(weights), "native_windows": "true",
-                                                              "img_size": "64"})
-    assert default_img_size(native) is None and default_img_size(weights) == 640  # no img_size: the fallback
+    save_file(load_file(str(weights)), str(native), metadata={**read_metadata(weights),
+                                                              **InferenceSetup(64, True).to_metadata()})
+    assert inference_setup(native).input_size() is None and inference_setup(weights).input_size() == 640
     inputs = []
     original = StreamingDetector._letterbox
 

@@ -8,8 +8,9 @@ import torch
 from safetensors.torch import load_file
 
 from transvisdrone.config import ModelConfig
+from transvisdrone.inference_setup import InferenceSetup
 from transvisdrone.models import build_model
-from transvisdrone.weights import read_metadata, save_weights
+from transvisdrone.weights import inference_setup, read_metadata, save_weights
 
 SCRIPT = Path(__file__).resolve().parents[1] / "tools" / "ship_weights.py"
 
@@ -40,6 +41,7 @@ def test_shipping_copies_the_tensors_and_adds_trained_on_recipe_and_validation(t
         torch.testing.assert_close(shipped[key], value, atol=0, rtol=0)
     meta = read_metadata(out)
     assert meta["trained_on"] == "real drones" and meta["recipe"] == "configs/x.yaml"
-    assert meta["img_size"] == "320" and ModelConfig.from_json(meta["model_config"]).num_frames == 3
+    assert inference_setup(out) == InferenceSetup(320, False, "transvisdrone-n-t5-svanstrom-verifier.safetensors")
+    assert ModelConfig.from_json(meta["model_config"]).num_frames == 3
     assert "AP50 (11-point) 0.612" in meta["validation"] and "1326 frames" in meta["validation"]
     assert "0.12 false alarms" in meta["validation"]

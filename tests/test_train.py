@@ -135,9 +135,11 @@ def test_ema_tau_sets_how_fast_the_weight_average_ramps_up(synth_yaml, tmp_path)
 
 
 def test_a_run_on_native_windows_says_so_in_its_weights(synth_yaml, tmp_path):
-    from transvisdrone.weights import default_img_size, read_metadata
+    from transvisdrone.inference_setup import InferenceSetup
+    from transvisdrone.weights import inference_setup
 
     best = train(synth_yaml, tmp_path / "native", data={**TINY["data"], "native_windows": True})
-    assert read_metadata(best)["native_windows"] == "true" and default_img_size(best) is None
+    assert inference_setup(best) == InferenceSetup(64, native_resolution=True) and inference_setup(best).input_size() \
+        is None
     plain = train(synth_yaml, tmp_path / "plain")
-    assert "native_windows" not in read_metadata(plain) and default_img_size(plain) == 64
+    assert inference_setup(plain) == InferenceSetup(64) and inference_setup(plain).input_size() == 64

@@ -6,8 +6,9 @@ import torch
 from transvisdrone.cli import main
 from transvisdrone.config import ModelConfig
 from transvisdrone.errors import WeightsError
+from transvisdrone.inference_setup import InferenceSetup
 from transvisdrone.models import build_model
-from transvisdrone.weights import load_weights, read_metadata, save_weights
+from transvisdrone.weights import inference_setup, load_weights, read_metadata, save_weights
 from transvisdrone.weights_average import average_weights
 
 
@@ -23,7 +24,7 @@ def saved(tmp_path, name: str, seed: int, img_size: str = "320", **kw):
             module.running_mean.uniform_(-1, 1)
             module.num_batches_tracked.fill_(seed)
     path = tmp_path / name
-    save_weights(model, path, metadata={"img_size": img_size, "epoch": str(seed)})
+    save_weights(model, path, metadata={**InferenceSetup(int(img_size)).to_metadata(), "epoch": str(seed)})
     return path
 
 
@@ -40,7 +41,7 @@ def test_the_average_is_the_mean_of_every_float_tensor(tmp_path):
     bn_means = [k for k in soup if k.endswith("running_mean")]
     assert bn_means and not torch.equal(soup[bn_means[0]], states[0][bn_means[0]])
     assert read_metadata(tmp_path / "soup.safetensors") == meta
-    assert meta["img_size"] == "320" and "epoch" not in meta
+    assert inference_setup(tmp_path / "soup.safetensors") == InferenceSetup(320) and "epoch" not in meta
     assert meta["averaged_from"] == ", ".join(str(p) for p in paths)
 
 
@@ -48,9 +49,9 @@ def test_averaging_refuses_other_architectures_sizes_and_a_single_file(tmp_path)
     a = saved(tmp_path, "a.safetensors", seed=1)
     other_classes = saved(tmp_path, "classes.safetensors", seed=2, num_classes=4)
     other_size = saved(tmp_path, "size.safetensors", seed=3, img_size="640")
-    with pytest.raises(WeightsError, match="classes.safetensors: its model_config differs"):
+    with pytest.raises(WeightsError, match="classes.safetensors: its model config differs"):
         average_weights([a, other_classes], tmp_path / "out.safetensors")
-    with pytest.raises(WeightsError, match="size.safetensors: its img_size differs"):
+    with pytest.raises(WeightsError, match="size.safetensors: its inference setup differs"):
         average_weights([a, other_size], tmp_path / "out.safetensors")
     with pytest.raises(WeightsError, match="at least two"):
         average_weights([a], tmp_path / "out.safetensors")

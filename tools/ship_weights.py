@@ -4,8 +4,9 @@
         --result benchmarks/ablation/results/RUN.json \
         --trained-on "..." --recipe "..."
 
-The tensors are copied unchanged; the metadata gains `trained_on`, `recipe` and a `validation`
-line written from the run's row of the ablation benchmark (`benchmarks/ablation.py evaluate`).
+The tensors are copied unchanged; the metadata gains `trained_on`, `recipe`, a `validation` line
+written from the run's row of the ablation benchmark (`benchmarks/ablation.py evaluate`), and an
+inference setup that names the verifier shipped beside the weights (`--verifier`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,9 @@ from pathlib import Path
 
 from safetensors.torch import save_file
 
-from transvisdrone.weights import SHIPPED_WEIGHTS, atomic_write, load_weights, read_metadata
+from transvisdrone.inference_setup import InferenceSetup
+from transvisdrone.verifier import SHIPPED_VERIFIER
+from transvisdrone.weights import SHIPPED_WEIGHTS, atomic_write, inference_setup, load_weights, read_metadata
 
 
 def validation_line(result: dict) -> str:
@@ -34,12 +37,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--trained-on", required=True)
     parser.add_argument("--recipe", required=True)
     parser.add_argument("--out", type=Path, default=SHIPPED_WEIGHTS)
+    parser.add_argument("--verifier", default=SHIPPED_VERIFIER.name,
+                        help="file name of the verifier shipped beside the weights (default: the shipped one)")
     args = parser.parse_args(argv)
     source = args.run / "best.safetensors"
     _, tensors = load_weights(source)
-    meta = read_metadata(source)
+    meta = {k: v for k, v in read_metadata(source).items() if k not in ("img_size", "native_windows")}
+    trained = inference_setup(source)
     meta.update(trained_on=args.trained_on, recipe=args.recipe,
-                validation=validation_line(json.loads(args.result.read_text())))
+                validation=validation_line(json.loads(args.result.read_text())),
+                **InferenceSetup(trained.img_size, trained.native_resolution, args.verifier).to_metadata())
     atomic_write(args.out, lambda tmp: save_file(tensors, tmp, metadata=meta))
     print(f"wrote {args.out} ({args.out.stat().st_size / 2**20:.1f} MiB) from {source}")
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -13,14 +14,30 @@ from .clip_runner import ClipRunner, InferenceSettings
 from .config import ModelConfig
 from .data.clips import clip_indices
 from .data.letterbox import letterbox_params
-from .errors import ConfigError
+from .errors import ConfigError, WeightsError
+from .inference_setup import InferenceSetup
 from .models import TransVisDrone, build_model
 from .postprocess import Detections
-from .verifier import ClipVerifier, load_verifier, shipped_verifier
-from .weights import model_from_weights, save_weights, shipped_weights
+from .verifier import ClipVerifier, load_verifier
+from .weights import inference_setup, model_from_weights, save_weights, shipped_weights
 
 if TYPE_CHECKING:
     from .stream import FrameResult
+
+
+def verifier_file(weights: Path, setup: InferenceSetup, verifier: str | Path | bool | None) -> Path | None:
+    """The verifier file `Detector.from_weights(weights, verifier=verifier)` loads, or None."""
+    if verifier is None or verifier is False:
+        return None
+    if verifier is not True:
+        return Path(verifier)
+    if setup.verifier is None:
+        return None
+    named = weights.parent / setup.verifier
+    if not named.is_file():
+        raise WeightsError(f"{weights}: the verifier these weights name, {named}, is missing; pass "
+                           f"verifier=False (--no-verifier) to run the detector alone")
+    return named
 
 
 class Detector:
@@ -33,10 +50,13 @@ class Detector:
     Attributes:
         verifier: A `verifier.ClipVerifier` that rescores every detection from crops of the frames
             themselves, or None (the detector alone); it sees the last of the model's clip frames.
+        setup: How the weights are meant to be run (`inference_setup.InferenceSetup`): `predict` and
+            `stream` default to its input size.
     """
 
     def __init__(self, model: TransVisDrone, device: str | torch.device = "cpu",
-                 verifier: ClipVerifier | None = None) -> None:
+                 verifier: ClipVerifier | None = None, setup: InferenceSetup | None = None) -> None:
+        self.setup = setup or InferenceSetup()
         self.device = torch.device(device)
         self.model = model.to(self.device).eval()
         self.cfg: ModelConfig = model.cfg
@@ -52,23 +72,31 @@ class Detector:
 
     @classmethod
     def from_weights(cls, path: str | Path | None = None, device: str | torch.device = "cpu",
-                     verifier: str | Path | None = None) -> Detector:
-        """Load a safetensors weights file written by this package (its config travels inside);
-        with no path, the weights shipped with the package (`weights.shipped_weights`) and the
-        verifier trained on their detections (`verifier.shipped_verifier`). `verifier` names a
-        verifier file (`verifier.save_verifier`); set the `verifier` attribute to None to run the
-        detector alone."""
-        if path is None and verifier is None:
-            verifier = shipped_verifier()
-        checker = load_verifier(verifier) if verifier is not None else None
-        return cls(model_from_weights(path or shipped_weights()), device, checker)
+                     verifier: str | Path | bool | None = True) -> Detector:
+        """Load a safetensors weights file written by this package: its model config and its
+        `InferenceSetup` (input size, native-resolution flag, the verifier that belongs with it)
+        travel inside. With no path, the weights shipped with the package (as `shipped`).
+
+        Args:
+            verifier: True: the verifier the weights name, from their folder (none if they name
+                none); False or None: the detector alone; a path: that verifier file.
+        """
+        path = Path(path) if path is not None else shipped_weights()
+        setup = inference_setup(path)
+        chosen = verifier_file(path, setup, verifier)
+        return cls(model_from_weights(path), device, load_verifier(chosen) if chosen else None, setup)
+
+    @classmethod
+    def shipped(cls, device: str | torch.device = "cpu") -> Detector:
+        """The detector shipped with the package (trained on real drone video) with its verifier."""
+        return cls.from_weights(shipped_weights(), device)
 
     def save(self, path: str | Path) -> None:
-        """Write the weights and config to a safetensors file."""
-        save_weights(self.model, path)
+        """Write the weights, config and inference setup (without a verifier) to a safetensors file."""
+        save_weights(self.model, path, metadata=replace(self.setup, verifier=None).to_metadata())
 
     @torch.inference_mode()
-    def predict(self, frames: Sequence[np.ndarray] | np.ndarray, img_size: int | None = 640, conf: float = 0.25,
+    def predict(self, frames: Sequence[np.ndarray] | np.ndarray, img_size: int | None = None, conf: float = 0.25,
                 iou: float = 0.45, max_detections: int = 300, batch_size: int = 8,
                 classes: Sequence[int | str] | None = None, augment: bool = False) -> list[Detections]:
         """Detect in consecutive frames of one video; frame f is scored on the causal clip ending at f.
@@ -77,8 +105,8 @@ class Detector:
 
         Args:
             frames: Consecutive frames, each (H, W, 3) BGR uint8 as OpenCV reads them, or (H, W) grey.
-            img_size: Longer side of the network input, in pixels; None runs the frames at their own
-                size (for weights trained on native windows: `weights.default_img_size`).
+            img_size: Longer side of the network input, in pixels; None: as the weights were trained
+                (`setup`: their training size, or each frame at its own size for native-resolution weights).
             conf: Score threshold (of the fused score with a `verifier`); iou: NMS IoU threshold;
                 max_detections: kept per frame.
             batch_size: Frames per backbone batch and clips per temporal batch.
@@ -90,6 +118,7 @@ class Detector:
         """
         if len(frames) == 0:
             return []
+        img_size = self.setup.input_size(img_size)
         settings = InferenceSettings(img_size, conf, iou, max_detections, batch_size, self.cfg.class_indices(classes),
                                      augment)
         runner = ClipRunner(self.model, settings, self.verifier)
@@ -106,7 +135,7 @@ class Detector:
             results += runner.detect([level[:, index] for level in feats], [box] * len(clips), images)
         return results
 
-    def stream(self, source: str | int | Path | Iterable[np.ndarray], img_size: int | None = 640, conf: float = 0.25,
+    def stream(self, source: str | int | Path | Iterable[np.ndarray], img_size: int | None = None, conf: float = 0.25,
                iou: float = 0.45, max_detections: int = 300, track: bool = False,
                cache_layers: bool = False, classes: Sequence[int | str] | None = None,
                augment: bool = False) -> Iterator[FrameResult]:
@@ -128,7 +157,8 @@ class Detector:
         from .track import ByteTracker
 
         tracker = ByteTracker.for_threshold(conf) if track else None
-        engine = StreamingDetector.from_model(self.model, cache_layers=cache_layers, img_size=img_size,
+        engine = StreamingDetector.from_model(self.model, cache_layers=cache_layers,
+                                              img_size=self.setup.input_size(img_size),
                                               conf=tracker.low if tracker else conf, iou=iou,
                                               max_detections=max_detections, classes=self.cfg.class_indices(classes),
                                               augment=augment, verifier=self.verifier)

@@ -14,6 +14,7 @@ from safetensors.torch import save_file
 
 from .config import ModelConfig
 from .errors import ConfigError, WeightsError
+from .inference_setup import InferenceSetup
 from .models import TransVisDrone, build_model
 from .safetensors_file import check_shapes, load_tensors, meta_shapes, read_header
 
@@ -47,21 +48,13 @@ def weights_or_shipped(path: str | Path | None) -> Path:
     return Path(path) if path is not None else shipped_weights()
 
 
-def trained_img_size(path: str | Path, fallback: int = 640) -> int:
-    """The input size a weights file was trained at (its `img_size` metadata), else `fallback`."""
-    return int(read_metadata(path).get("img_size", fallback))
-
-
-def trained_native(path: str | Path) -> bool:
-    """Whether a weights file was trained on native-scale windows (`DataConfig.native_windows`; its
-    `native_windows` metadata), so that it runs at each frame's own resolution."""
-    return read_metadata(path).get("native_windows") == "true"
-
-
-def default_img_size(path: str | Path) -> int | None:
-    """The input size to run a weights file at when the user names none: None (each frame at its own
-    size) for weights trained on native windows, else the size they were trained at."""
-    return None if trained_native(path) else trained_img_size(path)
+def inference_setup(path: str | Path) -> InferenceSetup:
+    """The `InferenceSetup` a weights file carries: its input size, native-resolution flag and verifier."""
+    try:
+        return InferenceSetup.from_metadata(read_metadata(path))
+    except WeightsError as err:
+        message = str(err)
+        raise WeightsError(message if message.startswith(str(path)) else f"{path}: {message}") from None
 
 
 def atomic_write(path: str | Path, write: Callable[[str], None]) -> None:
@@ -113,6 +106,7 @@ def load_weights(path: str | Path, map_location: str | torch.device = "cpu") -> 
     The config is validated and its tensor shapes compared with the file's before any tensor is read.
     """
     meta, shapes = _read_weights_header(path)
+    inference_setup(path)
     try:
         cfg = ModelConfig.from_json(meta["model_config"])
     except (ConfigError, json.JSONDecodeError, TypeError, ValueError) as err:

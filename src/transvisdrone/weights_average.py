@@ -15,11 +15,11 @@ import torch
 from safetensors.torch import save_file
 
 from .errors import WeightsError
-from .weights import atomic_write, load_weights, read_metadata
+from .weights import atomic_write, inference_setup, load_weights, read_metadata
 
 #: metadata that describes the averaged model as well as each ingredient; the rest (epoch,
 #: provenance, validation numbers) belongs to one ingredient and is dropped
-KEPT_METADATA = ("format", "format_version", "model_config", "img_size", "native_windows")
+KEPT_METADATA = ("format", "format_version", "model_config")
 
 
 def average_state_dicts(states: Sequence[dict[str, torch.Tensor]], names: Sequence[str]) -> dict[str, torch.Tensor]:
@@ -52,14 +52,15 @@ def average_weights(paths: Sequence[str | Path], out: str | Path) -> dict[str, s
     if len(paths) < 2:
         raise WeightsError(f"averaging needs at least two weights files, got {len(paths)}")
     metas = [read_metadata(p) for p in paths]
-    for path, meta in zip(paths[1:], metas[1:], strict=True):
-        for key in ("model_config", "img_size", "native_windows"):
-            if meta.get(key) != metas[0].get(key):
-                raise WeightsError(f"{path}: its {key} differs from that of {paths[0]}; only weights of "
-                                   "one architecture, input size and training scale can be averaged")
+    setups = [inference_setup(p) for p in paths]
+    for path, meta, setup in zip(paths[1:], metas[1:], setups[1:], strict=True):
+        if meta["model_config"] != metas[0]["model_config"] or setup != setups[0]:
+            what = "model config" if meta["model_config"] != metas[0]["model_config"] else "inference setup"
+            raise WeightsError(f"{path}: its {what} differs from that of {paths[0]}; only weights of one "
+                               "architecture, input size, training scale and verifier can be averaged")
     states = [load_weights(p)[1] for p in paths]
     tensors = average_state_dicts(states, [str(p) for p in paths])
-    meta = {k: metas[0][k] for k in KEPT_METADATA if k in metas[0]}
+    meta = {**{k: metas[0][k] for k in KEPT_METADATA}, **setups[0].to_metadata()}
     meta["averaged_from"] = ", ".join(str(p) for p in paths)
     atomic_write(out, lambda tmp: save_file(tensors, tmp, metadata=meta))
     return meta

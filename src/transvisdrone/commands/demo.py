@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 from .options import device, img_size, positive_int, probability
-from .verifier_args import add_verifier_arguments, verifier_path
+from .verifier_args import add_verifier_arguments, verifier_choice
 
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
@@ -43,20 +43,20 @@ def generated_clip(frames: int, seed: int):
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from ..api import Detector
+    from ..api import Detector, verifier_file
     from ..metrics import FramePredictions, FrameTruth, evaluate
     from ..outputs import open_writer
     from ..outputs_video import AnnotatedVideo
     from ..sources import open_source
-    from ..weights import default_img_size, shipped_weights, synthetic_demo_weights
+    from ..weights import inference_setup, shipped_weights, synthetic_demo_weights
 
     # The real-video weights do not know the generated clip's rendered drones (out of their domain),
     # so the generated clip runs the weights trained on such clips.
-    # The shipped verifier was trained on the real-video weights' detections, so it goes with them only.
+    # The real-video weights name their verifier (trained on their detections); the synthetic ones none.
     weights = args.weights or (synthetic_demo_weights() if args.source is None else shipped_weights())
-    verifier = verifier_path(args, shipped_default=args.weights is None and args.source is not None)
-    detector = Detector.from_weights(weights, args.device, verifier)
-    img = args.img or default_img_size(weights)
+    verifier = verifier_file(weights, inference_setup(weights), verifier_choice(args))
+    detector = Detector.from_weights(weights, args.device, verifier or False)
+    img = detector.setup.input_size(args.img)
     truth_boxes = None
     if args.source is None:
         frames, truth_boxes = generated_clip(args.frames, args.seed)

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 from ..outputs import FORMATS
 from .options import device, img_size, positive_int, probability
-from .verifier_args import add_verifier_arguments, verifier_path
+from .verifier_args import add_verifier_arguments, verifier_choice
 
 if TYPE_CHECKING:
     from ..stream import StreamingDetector
@@ -69,16 +69,14 @@ def _engine(args: argparse.Namespace, conf: float) -> tuple[StreamingDetector, l
 
         backend = OnnxStreamBackend(args.weights, args.device)
         cfg, img = backend.cfg, args.img or 640  # an export's fixed input size overrides it
-        path = verifier_path(args, shipped_default=False)
-        verifier = load_verifier(path, args.device) if path is not None else None
+        choice = verifier_choice(args)
+        verifier = load_verifier(choice, args.device) if isinstance(choice, Path) else None
     else:
         from ..api import Detector
-        from ..weights import default_img_size, weights_or_shipped
 
-        weights = weights_or_shipped(args.weights)
-        detector = Detector.from_weights(weights, args.device, verifier_path(args, args.weights is None))
+        detector = Detector.from_weights(args.weights, args.device, verifier_choice(args))
         backend, cfg = TorchStreamBackend(detector.model, cache_layers=args.cache_layers), detector.cfg
-        img, verifier = args.img or default_img_size(weights), detector.verifier
+        img, verifier = detector.setup.input_size(args.img), detector.verifier
     engine = StreamingDetector(backend, img_size=img, conf=conf, iou=args.iou, classes=cfg.class_indices(args.classes),
                                augment=args.augment, verifier=verifier)
     return engine, cfg.names

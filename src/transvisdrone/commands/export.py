@@ -26,13 +26,18 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..errors import ConfigError
     from ..export import export_onnx
-    from ..weights import model_from_weights, trained_img_size, weights_or_shipped
+    from ..weights import inference_setup, model_from_weights, weights_or_shipped
 
     weights = weights_or_shipped(args.weights)
     beside = weights.parent if args.weights is not None else Path("runs/export")  # never inside the package
     out = Path(args.out) if args.out else beside / f"{weights.stem}-onnx"
-    img = args.img or trained_img_size(weights)
+    setup = inference_setup(weights)
+    if setup.native_resolution and args.img is None:
+        raise ConfigError(f"{weights}: trained on native-resolution windows, these weights run each video at its own "
+                          f"size, but an export has one fixed input: give --img (your frames' longer side)")
+    img = setup.input_size(args.img)
     manifest = export_onnx(model_from_weights(weights), out, name=weights.stem, img_size=img, half=args.half,
                            dynamic_batch=args.dynamic_batch, opset=args.opset)
     info = json.loads(manifest.read_text())

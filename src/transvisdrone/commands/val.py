@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 from ..data.config import default_cache_dir
 from ..errors import ConfigError, DataError
 from .options import device, img_size, positive_int, probability
-from .verifier_args import add_verifier_arguments, verifier_path
+from .verifier_args import add_verifier_arguments, verifier_choice
 
 if TYPE_CHECKING:
     from ..metrics import Metrics
@@ -111,22 +111,22 @@ def format_table(report: dict) -> str:
 def _evaluate(args: argparse.Namespace
               ) -> tuple[list[FrameTruth], list[FramePredictions], dict[str, float], dict[str, object]]:
     """Run the model over the split: (truths, predictions, fps per video, timing dict)."""
-    from ..api import Detector
+    from ..api import Detector, verifier_file
     from ..data.dataset_yaml import load_dataset_spec
     from ..data.sources import load_split
     from ..evaluation import eval_settings, evaluate_videos
     from ..predictions_file import write_predictions_file
-    from ..weights import default_img_size, weights_or_shipped
+    from ..weights import inference_setup, weights_or_shipped
 
     if args.data is None:
         raise ConfigError("val needs --data (or --predictions FILE to re-score)")
-    verifier = verifier_path(args, shipped_default=args.weights is None)
     args.weights = weights_or_shipped(args.weights)
-    args.img = args.img or default_img_size(args.weights)
     spec = load_dataset_spec(args.data)
     if args.split not in spec.splits:
         raise ConfigError(f"{args.data}: no split {args.split!r}; it has {', '.join(spec.splits) or 'none'}")
-    detector = Detector.from_weights(args.weights, args.device, verifier)
+    verifier = verifier_file(args.weights, inference_setup(args.weights), verifier_choice(args))
+    detector = Detector.from_weights(args.weights, args.device, verifier or False)
+    args.img = detector.setup.input_size(args.img)
     videos = load_split(spec, args.split, args.cache_dir, cache_max_side=args.cache_max_side)
     settings = eval_settings(img_size=args.img, conf=args.conf, iou=args.iou, batch_size=args.batch,
                             classes=detector.cfg.class_indices(args.classes), augment=args.augment)

@@ -51,17 +51,14 @@ def _harvest(args: argparse.Namespace) -> None:
     from ..data.sources import load_split
     from ..verifier import VerifierConfig
     from ..verifier_training import harvest_crops, save_crops
-    from ..weights import default_img_size, weights_or_shipped
-
-    weights = weights_or_shipped(args.weights)
-    detector = Detector.from_weights(weights, args.device)
+    detector = Detector.from_weights(args.weights, args.device, verifier=False)
     spec = load_dataset_spec(args.data)
     if args.split not in spec.splits:
         raise ConfigError(f"{args.data}: no split {args.split!r}; it has {', '.join(spec.splits) or 'none'}")
     cache = args.cache_dir if args.cache_dir is not None else (default_cache_dir() if args.cache_max_side else None)
     videos = load_split(spec, args.split, cache, cache_max_side=args.cache_max_side)
     crops = harvest_crops(detector, videos, VerifierConfig(num_frames=args.frames), args.every, args.copies,
-                          args.conf, args.img or default_img_size(weights), progress=not args.no_progress)
+                          args.conf, detector.setup.input_size(args.img), progress=not args.no_progress)
     save_crops(args.out, crops)
     detections = int((crops.scores >= 0).sum())
     print(f"{len(crops.labels)} crop clips ({int(crops.labels.sum())} drone, {int((~crops.labels).sum())} not; "

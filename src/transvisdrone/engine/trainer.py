@@ -20,6 +20,7 @@ from tqdm import tqdm
 
 from ..config import ModelConfig
 from ..errors import TransVisDroneError
+from ..inference_setup import InferenceSetup
 from ..loss import YoloLoss
 from ..models import build_model
 from ..weights import save_weights
@@ -271,9 +272,8 @@ class Trainer:
         ap = -1.0 if ap is None or math.isnan(ap) else ap
         if ap > self.best_ap or not self.validating:
             self.best_ap = max(ap, self.best_ap)
-            metadata = {"epoch": str(epoch + 1), "img_size": str(self.cfg.data.img_size)}
-            if self.cfg.data.native_windows:
-                metadata["native_windows"] = "true"
+            setup = InferenceSetup(self.cfg.data.img_size, self.cfg.data.native_windows)
+            metadata = {"epoch": str(epoch + 1), **setup.to_metadata()}
             save_weights(final, self.out / "best.safetensors", metadata=metadata)
         save_checkpoint(self.out / "last.ckpt", self.state(epoch))
         run_log.append_row(self.out / "results.csv", row)
