@@ -84,3 +84,15 @@ def test_letterbox_round_trip_maps_boxes_to_original_pixels(orig):
     mapped = box.to_original(np.array([[xs.min(), ys.min(), xs.max() + 1, ys.max() + 1]]))
     np.testing.assert_allclose(mapped[0], [200, 100, 260, 140], atol=2.5 / box.scale)
     np.testing.assert_allclose(box.to_original(box.to_input(np.array([[1.0, 2, 30, 40]]))), [[1, 2, 30, 40]])
+
+
+@pytest.mark.parametrize("dtype", [torch.float16, torch.bfloat16])
+def test_half_precision_outputs_are_decoded_and_suppressed_in_fp32(dtype):
+    raw = empty_raw()
+    place(raw, 0, 0, 3, 5, cls=0)
+    place(raw, 2, 2, 1, 1, cls=1)
+    pred = decode_predictions([r.to(dtype) for r in raw], ANCHORS, STRIDES)
+    assert pred.dtype == torch.float32
+    torch.testing.assert_close(pred, decode_predictions([r.to(dtype).float() for r in raw], ANCHORS, STRIDES))
+    low = postprocess([r.to(dtype) for r in raw], ANCHORS, STRIDES)[0]  # NMS on CPU has no fp16/bf16 kernel
+    assert len(low) == 2 and low.boxes_xyxy.dtype == np.float32

@@ -39,11 +39,12 @@ def decode_level(raw: torch.Tensor, anchors: torch.Tensor, stride: int) -> torch
         stride: The level's stride in input pixels.
 
     Returns:
-        Tensor[N, A*H*W, 5 + C]: `[cx, cy, w, h]` in input pixels, then sigmoid objectness and
-        class probabilities.
+        Tensor[N, A*H*W, 5 + C] float32: `[cx, cy, w, h]` in input pixels, then sigmoid objectness
+        and class probabilities. fp16/bf16 outputs are decoded in fp32: in fp16 a pixel coordinate
+        above 1024 is a multiple of 1 px, and torchvision's NMS has no bf16 kernel (nor fp16 on CPU).
     """
     n, a, h, w, no = raw.shape
-    y = raw.sigmoid()
+    y = raw.float().sigmoid()
     grid = make_grid(h, w, raw.device, y.dtype)
     xy = (y[..., 0:2] * 2 + grid) * stride
     wh = (y[..., 2:4] * 2) ** 2 * anchors.to(y.dtype).view(1, a, 1, 1, 2)
