@@ -71,3 +71,17 @@ def test_classes_are_chosen_by_name_or_index():
     assert {0, 1} <= set(np.concatenate([d.classes for d in every]).tolist())
     for all_classes, only in zip(every, birds, strict=True):
         assert only.classes.tolist() == [1] * len(only) and len(only) == int((all_classes.classes == 1).sum())
+
+
+def test_a_bf16_model_predicts_as_its_fp32_original():
+    torch.manual_seed(0)
+    det = Detector.from_config(ModelConfig.preset("n", num_frames=2, width_multiple=0.125))
+    with torch.no_grad():
+        for conv in det.model.head.m:
+            conv.bias.normal_(0.0, 2.0)
+    frames = [np.random.default_rng(i).integers(0, 255, (64, 64, 3), dtype=np.uint8) for i in range(3)]
+    full = det.predict(frames, img_size=64, conf=0.3)
+    low = Detector(det.model.to(torch.bfloat16)).predict(frames, img_size=64, conf=0.3)
+    for a, b in zip(full, low, strict=True):  # bf16 keeps 8 bits: compare the best, away from the threshold
+        assert len(a) > 10 and abs(len(a) - len(b)) <= 0.2 * len(a)
+        np.testing.assert_allclose(np.sort(b.scores)[-10:], np.sort(a.scores)[-10:], atol=0.05)

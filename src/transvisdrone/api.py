@@ -49,6 +49,7 @@ class Detector:
                  verifier: ClipVerifier | None = None) -> None:
         self.device = torch.device(device)
         self.model = model.to(self.device).eval()
+        self.dtype = next(model.parameters()).dtype  # frames go in as the weights are (fp32, fp16, bf16)
         self.cfg: ModelConfig = model.cfg
         if verifier is not None and verifier.cfg.num_frames > self.cfg.num_frames:
             raise ConfigError(f"the verifier looks at clips of {verifier.cfg.num_frames} frames, more than the "
@@ -157,7 +158,7 @@ class Detector:
             chunk = frames[start:start + batch_size]
             if any(f.shape[:2] != frames[0].shape[:2] for f in chunk):
                 raise ValueError("all frames of one video must have the same size")
-            batch = torch.stack([frame_to_tensor(f, box) for f in chunk]).to(self.device)
+            batch = torch.stack([frame_to_tensor(f, box) for f in chunk]).to(self.device, self.dtype)
             parts.append(self.model.extract(with_mirrors(batch) if augment else batch))
         return [torch.cat([p.view(views, -1, *p.shape[1:]) for p in level], dim=1)
                 for level in zip(*parts, strict=True)]
