@@ -66,7 +66,7 @@ class Trainer:
         self.ema = ModelEMA(self.model, cfg.ema_decay, cfg.ema_tau) if cfg.ema_decay > 0 else None
         mcfg = self.model.cfg
         self.loss = YoloLoss(self.model.head.anchors, mcfg.strides, mcfg.num_classes, mcfg.num_frames,
-                             cfg.data.img_size, cfg.loss, mean_over_processes if self.world > 1 else None)
+                             cfg.data.img_size, cfg.loss, mean_over_processes if dist.distributed else None)
         self.loss.to(self.device)
         self.start_epoch, self.first_batch, self.best_ap = 0, 0, -1.0
         self.train_seconds = 0.0  # wall time of the finished epochs, for `time_limit_h`
@@ -76,15 +76,21 @@ class Trainer:
         if state is not None:
             self._restore(state)
         self.net = self.model
-        if self.world > 1:
-            if cfg.sync_bn and self.device.type == "cuda":
-                self.net = torch.nn.SyncBatchNorm.convert_sync_batchnorm(self.net)
-            self.net = DistributedDataParallel(self.net, device_ids=[self.device.index] if self.device.index
-                                               is not None else None)
+        if dist.distributed:
+            self.net = self._wrap_ddp()
         self.loader = train_loader(self.train_set, cfg, dist.rank, self.world)
         self.validating = self.val_set is not None and self.log
         self.steps_per_epoch = len(self.loader)
         self.warmup = max(round(cfg.warmup_epochs * self.steps_per_epoch), cfg.warmup_min_iters)
+
+    def _wrap_ddp(self) -> DistributedDataParallel:
+        """The model in DistributedDataParallel (BatchNorm made SyncBatchNorm with `sync_bn` on CUDA)."""
+        sync = self.cfg.sync_bn and self.device.type == "cuda"
+        net = torch.nn.SyncBatchNorm.convert_sync_batchnorm(self.model) if sync else self.model
+        if self.log:
+            print(f"DistributedDataParallel: {self.world} process(es), backend {torch.distributed.get_backend()}"
+                  + (", SyncBatchNorm" if sync else ""))
+        return DistributedDataParallel(net, device_ids=[self.device.index] if self.device.index is not None else None)
 
     def _restore(self, state: dict) -> None:
         self.model.load_state_dict(state["model"])
@@ -141,7 +147,7 @@ class Trainer:
         `epoch + 1` epochs done in `elapsed` seconds (at least `epoch + 1`: this one ends the run)."""
         if self.cfg.time_limit_h is None:
             return
-        if self.world > 1:  # every process must plan the same count
+        if self.dist.distributed:  # every process must plan the same count
             shared = torch.tensor([elapsed], device=self.device)
             torch.distributed.all_reduce(shared, op=torch.distributed.ReduceOp.MAX)
             elapsed = float(shared.item())
@@ -168,7 +174,7 @@ class Trainer:
 
     def _should_stop(self) -> bool:
         """Whether any process was asked to stop (all processes stop at the same batch)."""
-        if self.world == 1:
+        if not self.dist.distributed:
             return self.stop_requested
         flag = torch.tensor([float(self.stop_requested)], device=self.device)
         torch.distributed.all_reduce(flag, op=torch.distributed.ReduceOp.MAX)
