@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 import tempfile
 import time
@@ -55,6 +56,19 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
+def command_line(argv: list[str]) -> str:
+    """The command that repeats this run (the set-up figures that gpu_check.sh passes left out)."""
+    kept, drop_next = [], False
+    for arg in argv:
+        if drop_next:
+            drop_next = False
+        elif arg.startswith("--setup-"):
+            drop_next = "=" not in arg  # its value follows
+        else:
+            kept.append(arg)
+    return shlex.join(["python", "benchmarks/gpu_check.py", *kept])
+
+
 def run_sections(args: argparse.Namespace, plan: Plan, recorder: Recorder, budget: Budget, work: Path) -> None:
     tolerances = {name: getattr(args, f"tol_{name}") for name in TOLERANCES}
     bodies = {
@@ -81,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     report = {"schema": "transvisdrone-gpu-check/1", "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-              "command": " ".join(["python benchmarks/gpu_check.py", *(argv if argv is not None else sys.argv[1:])]),
+              "command": command_line(argv if argv is not None else sys.argv[1:]),
               "smoke": args.smoke, "environment": environment(args.device),
               "setup": {"seconds": args.setup_seconds, "note": args.setup_note}, "budget_s": budget.seconds,
               "tolerances": {name: getattr(args, f"tol_{name}") for name in TOLERANCES}}

@@ -123,11 +123,11 @@ def check_correctness(plan: Plan, device: str, tolerances: dict[str, float], rec
     trained = model_from_weights(shipped_weights()).eval()
     full = _device_checks("trained", trained, frames, plan.check, plan.conf, device, tolerances, recorder,
                           low_precision=True)
-    check_onnx_half(trained, frames, full.stream, plan, device, tolerances["fp16"], recorder)
     fresh_frames = synthetic_frames(plan.fresh_frames, plan.fresh.img_size, seed=1)
     fresh = calibrated_model(plan.fresh, fresh_frames)
     _device_checks(f"fresh_{plan.fresh.scale}", fresh, fresh_frames, plan.fresh, plan.conf, device, tolerances,
                    recorder, low_precision=False)
+    check_onnx_half(trained, frames, full.stream, plan, device, tolerances["fp16"], recorder)
 
 
 def synthetic_video(count: int, img_size: int) -> list[np.ndarray]:
@@ -161,39 +161,43 @@ def _device_checks(label: str, model: TransVisDrone, frames: list[np.ndarray], s
 
 def check_onnx_half(model: TransVisDrone, frames: list[np.ndarray], reference: list[Detections], plan: Plan,
                     device: str, tol: float, recorder: Recorder) -> None:
-    """The fp16 ONNX export (checked by `export_onnx` itself on onnxruntime's CPU provider), then the
-    engine on it with the device's provider against the PyTorch engine's `reference` detections in fp32."""
+    """The fp16 ONNX export (`export_onnx` checks each graph on onnxruntime's CPU provider), then the
+    engine on it with the device's provider against the PyTorch engine's `reference` detections in fp32.
+    Skipped where onnxruntime lacks the device's provider (the export alone is the CPU suite's test)."""
+    name = "trained_onnx_fp16_stream_" + ("cuda" if device.startswith("cuda") else "cpu")
     try:
         import onnxruntime as ort
 
-        from transvisdrone.export import TOLERANCE, export_onnx
+        from transvisdrone.export import TOLERANCE, ExportError, export_onnx
         from transvisdrone.stream_onnx import OnnxStreamBackend
     except ImportError as err:
-        recorder.add(Check("correctness", "trained_onnx_fp16", "skipped", reason=f"onnx export unavailable: {err}"))
+        recorder.add(Check("correctness", name, "skipped", reason=f"onnx export unavailable: {err}"))
+        return
+    provider = "CUDAExecutionProvider" if device.startswith("cuda") else "CPUExecutionProvider"
+    if provider not in ort.get_available_providers():
+        recorder.add(Check("correctness", name, "skipped", reason=f"onnxruntime {ort.__version__} has no {provider} "
+                                                                  f"({', '.join(ort.get_available_providers())})"))
         return
     size = plan.check
-    provider = "CUDAExecutionProvider" if device.startswith("cuda") else "CPUExecutionProvider"
     with tempfile.TemporaryDirectory() as work:
         with timed() as t:
-            manifest = export_onnx(model, work, img_size=size.img_size, half=True)
+            try:
+                manifest = export_onnx(model, work, img_size=size.img_size, half=True)
+            except ExportError as err:
+                recorder.add(Check("correctness", "trained_onnx_fp16_export", "fail", reason=str(err)))
+                return
         errors = json.loads(manifest.read_text())["max_abs_error"]
         recorder.add(Check("correctness", "trained_onnx_fp16_export", "pass",
                            {f"{part}_max_abs_vs_fp32": err for part, err in errors.items()}, TOLERANCE["float16"],
                            reason="export_onnx checks each graph on onnxruntime's CPU provider", seconds=t["seconds"]))
-        if provider not in ort.get_available_providers():
-            recorder.add(Check("correctness", "trained_onnx_fp16_stream_cuda", "skipped",
-                               reason=f"onnxruntime {ort.__version__} has no {provider} "
-                                      f"(providers: {', '.join(ort.get_available_providers())})"))
-            return
         backend = OnnxStreamBackend(manifest, device)
         used = backend.frame.get_providers()[0]
         if used != provider:
-            recorder.add(Check("correctness", "trained_onnx_fp16_stream_cuda", "skipped",
+            recorder.add(Check("correctness", name, "skipped",
                                reason=f"onnxruntime could not start {provider} and fell back to {used}"))
             return
         with timed() as t:
             got = StreamingDetector(backend, img_size=size.img_size, conf=plan.conf, max_detections=100).predict(frames)
         numbers = {**compare_detections(reference, got, plan.conf, tol, size.img_size), "provider": used}
-        name = "trained_onnx_fp16_stream_" + ("cuda" if device.startswith("cuda") else "cpu")
         recorder.add(Check("correctness", name, "pass" if detections_agree(numbers, tol, size.img_size) else "fail",
                            numbers, tol, seconds=t["seconds"]))

@@ -91,7 +91,7 @@ def full_plan() -> Plan:
     return Plan(check=ModelSize("n", 5, 320), check_frames=8, fresh=ModelSize("l", 5, 256), fresh_frames=6,
                 conf=0.02, train=l640,
                 train_fallback=ModelSize("s", 5, 640), train_batch=4, train_steps=40, train_workers=8,
-                train_lr=3e-4, ddp=ModelSize("n", 5, 320), ddp_steps=4, speed=speed, repeats=5,
+                train_lr=1e-3, ddp=ModelSize("n", 5, 320), ddp_steps=4, speed=speed, repeats=5,
                 repeat_frames=20, warmup=10, compile_size=l640, compile_backend="inductor",
                 compile_mode="reduce-overhead",
                 need_s={"correctness": 60, "training": 75, "distributed": 40, "compile": 120})

@@ -46,9 +46,12 @@ def cudnn_autotuner() -> Iterator[None]:
 
 
 def bench_config(case: SpeedCase, plan: Plan, device: str) -> BenchConfig:
+    """The case as a fp16 `BenchConfig`; batched streams take `plan.repeat_frames` frames per repeat in
+    all (rounded up to T steps), so that every repeat takes about as long."""
     size = case.size
+    steps = max(size.num_frames, plan.repeat_frames // case.batch)
     return BenchConfig(scale=size.scale, num_frames=size.num_frames, img_size=size.img_size, batch=case.batch,
-                       device=device, half=True, repeats=plan.repeats, frames=plan.repeat_frames, warmup=plan.warmup,
+                       device=device, half=True, repeats=plan.repeats, frames=steps, warmup=plan.warmup,
                        modes=case.modes, width_multiple=size.width_multiple)
 
 
