@@ -20,6 +20,7 @@ Usage: python benchmarks/gpu_check.py [--out DIR] [--device cuda] [--budget 330]
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import shlex
 import sys
@@ -79,10 +80,13 @@ def run_sections(args: argparse.Namespace, plan: Plan, recorder: Recorder, budge
         "compile": lambda rec: check_compile(plan, args.device, rec),
     }
     for section in SECTIONS:
-        if section in args.sections:
-            run_section(section, bodies[section], recorder, budget, plan.need_s.get(section, 0))
-        else:
+        if section not in args.sections:
             recorder.add(Check(section, "all", "skipped", reason="not among --sections"))
+            continue
+        run_section(section, bodies[section], recorder, budget, plan.need_s.get(section, 0))
+        gc.collect()
+        if torch.cuda.is_available():  # hand the cached blocks back: the torchrun process needs some
+            torch.cuda.empty_cache()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -94,7 +94,7 @@ def full_plan() -> Plan:
                 train_lr=1e-3, ddp=ModelSize("n", 5, 320), ddp_steps=4, speed=speed, repeats=5,
                 repeat_frames=20, warmup=10, compile_size=l640, compile_backend="inductor",
                 compile_mode="reduce-overhead",
-                need_s={"correctness": 60, "training": 75, "distributed": 40, "compile": 120})
+                need_s={"correctness": 60, "training": 75, "distributed": 40, "compile": 150})
 
 
 def smoke_plan() -> Plan:
