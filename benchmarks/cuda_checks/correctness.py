@@ -121,13 +121,13 @@ def check_correctness(plan: Plan, device: str, tolerances: dict[str, float], rec
     device-vs-CPU and stream-vs-clip ones on a fresh model of `plan.fresh`'s scale as well."""
     frames = synthetic_video(plan.check_frames, plan.check.img_size)
     trained = model_from_weights(shipped_weights()).eval()
-    full = _device_checks("trained", trained, frames, plan.check, plan.conf, device, tolerances, recorder,
-                          low_precision=True)
+    _device_checks("trained", trained, frames, plan.check, plan.conf, device, tolerances, recorder,
+                   low_precision=True)
     fresh_frames = synthetic_frames(plan.fresh_frames, plan.fresh.img_size, seed=1)
     fresh = calibrated_model(plan.fresh, fresh_frames)
     _device_checks(f"fresh_{plan.fresh.scale}", fresh, fresh_frames, plan.fresh, plan.conf, device, tolerances,
                    recorder, low_precision=False)
-    check_onnx_half(trained, frames, full.stream, plan, device, tolerances["fp16"], recorder)
+    check_onnx_half(trained, frames, plan, device, tolerances["fp16"], recorder)
 
 
 def synthetic_video(count: int, img_size: int) -> list[np.ndarray]:
@@ -137,9 +137,9 @@ def synthetic_video(count: int, img_size: int) -> list[np.ndarray]:
 
 
 def _device_checks(label: str, model: TransVisDrone, frames: list[np.ndarray], size: ModelSize, conf: float,
-                   device: str, tolerances: dict[str, float], recorder: Recorder, low_precision: bool) -> Outputs:
+                   device: str, tolerances: dict[str, float], recorder: Recorder, low_precision: bool) -> None:
     """Device fp32 against the CPU, streaming against the clip model on the device, and (with
-    `low_precision`) fp16 and bf16 against fp32 on the device. Returns the device's fp32 outputs."""
+    `low_precision`) fp16 and bf16 against fp32 on the device."""
     ref = run_model(model, frames, size, conf)
     with timed() as t, exact_fp32():
         full = run_model(on_device(model, device, torch.float32), frames, size, conf)
@@ -156,14 +156,14 @@ def _device_checks(label: str, model: TransVisDrone, frames: list[np.ndarray], s
         for check in _compare(f"{label}_%s_{name}_vs_fp32", full, low, tolerances[name], size, conf, t["seconds"]):
             check.numbers["device"] = device
             recorder.add(check)
-    return full
 
 
-def check_onnx_half(model: TransVisDrone, frames: list[np.ndarray], reference: list[Detections], plan: Plan,
-                    device: str, tol: float, recorder: Recorder) -> None:
+def check_onnx_half(model: TransVisDrone, frames: list[np.ndarray], plan: Plan, device: str, tol: float,
+                    recorder: Recorder) -> None:
     """The fp16 ONNX export (`export_onnx` checks each graph on onnxruntime's CPU provider), then the
-    engine on it with the device's provider against the PyTorch engine's `reference` detections in fp32.
-    Skipped where onnxruntime lacks the device's provider (the export alone is the CPU suite's test)."""
+    engine on it with the device's provider against the PyTorch engine in fp32 on the device, both on
+    square inputs (an export's input size is fixed). Skipped where onnxruntime lacks the device's
+    provider (the export alone is the CPU suite's test)."""
     name = "trained_onnx_fp16_stream_" + ("cuda" if device.startswith("cuda") else "cpu")
     try:
         import onnxruntime as ort
@@ -196,8 +196,11 @@ def check_onnx_half(model: TransVisDrone, frames: list[np.ndarray], reference: l
             recorder.add(Check("correctness", name, "skipped",
                                reason=f"onnxruntime could not start {provider} and fell back to {used}"))
             return
+        kw = {"img_size": size.img_size, "square": True, "conf": plan.conf, "max_detections": 100}
         with timed() as t:
-            got = StreamingDetector(backend, img_size=size.img_size, conf=plan.conf, max_detections=100).predict(frames)
+            got = StreamingDetector(backend, **kw).predict(frames)
+        with exact_fp32():
+            reference = StreamingDetector.from_model(on_device(model, device, torch.float32), **kw).predict(frames)
         numbers = {**compare_detections(reference, got, plan.conf, tol, size.img_size), "provider": used}
         recorder.add(Check("correctness", name, "pass" if detections_agree(numbers, tol, size.img_size) else "fail",
                            numbers, tol, seconds=t["seconds"]))
