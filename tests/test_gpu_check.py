@@ -47,11 +47,11 @@ def test_smoke_run_passes_every_correctness_check_with_real_numbers(smoke):
         if "matched" in numbers:  # detections were compared, and there were some
             assert numbers["matched"] > 0 and numbers["missing"] == numbers["extra"] == 0
             assert math.isfinite(numbers["score_max_abs"]) and math.isfinite(numbers["box_max_px"])
-    assert correctness["trained_clip_fp32_vs_cpu"]["numbers"]["raw_error"] == 0.0  # the CPU against itself
+    assert correctness["shipped_clip_fp32_vs_cpu"]["numbers"]["raw_error"] == 0.0  # the CPU against itself
     for name in ("fp16", "bf16"):  # a real low-precision run: different numbers, within the tolerance
-        numbers = correctness[f"trained_clip_{name}_vs_fp32"]["numbers"]
+        numbers = correctness[f"shipped_clip_{name}_vs_fp32"]["numbers"]
         assert 0 < numbers["raw_error"] <= report["tolerances"][name]
-    assert correctness["trained_onnx_fp16_export"]["numbers"]["temporal_max_abs_vs_fp32"] > 0
+    assert correctness["shipped_onnx_fp16_export"]["numbers"]["temporal_max_abs_vs_fp32"] > 0
 
 
 def test_smoke_run_trains_runs_torchrun_and_times_every_mode(smoke):
@@ -71,14 +71,14 @@ def test_smoke_run_trains_runs_torchrun_and_times_every_mode(smoke):
     assert checks["compile", "n T=3 64px x1"]["numbers"]["fps"]["compiled"] > 0
     assert [g["status"] for g in report["goals"]] == ["not measured"] * 3  # the goals are for `l` on a GPU
     assert report["environment"]["torch"] == torch.__version__
-    assert "| correctness | trained_stream_fp16_vs_fp32 | pass |" in markdown
+    assert "| correctness | shipped_stream_fp16_vs_fp32 | pass |" in markdown
     assert "| n T=3 | 64 | 2 | streaming |" in markdown and "All correctness checks that ran passed." in markdown
 
 
 def test_a_comparison_beyond_its_tolerance_fails_the_run(gpu_check, tmp_path):
     code, report = run(gpu_check, tmp_path, "--sections", "correctness", "--tol-bf16", "0")
     assert code == 1 and report["exit_status"] == 1
-    assert set(report["failed"]) == {"correctness/trained_clip_bf16_vs_fp32", "correctness/trained_stream_bf16_vs_fp32"}
+    assert set(report["failed"]) == {"correctness/shipped_clip_bf16_vs_fp32", "correctness/shipped_stream_bf16_vs_fp32"}
     assert "**2 correctness check(s) failed:**" in (tmp_path / "gpu_check.md").read_text()
     assert {c["section"] for c in report["checks"] if c["status"] == "skipped"} == {"training", "distributed", "speed",
                                                                                     "compile"}
@@ -99,9 +99,9 @@ def test_a_device_copy_that_computes_differently_is_caught(gpu_check, tmp_path, 
     code, report = run(gpu_check, tmp_path, "--sections", "correctness")
     status = {c["name"]: c for c in report["checks"]}
     assert code == 1
-    assert status["trained_clip_fp32_vs_cpu"]["status"] == status["fresh_n_clip_fp32_vs_cpu"]["status"] == "fail"
-    assert status["trained_clip_fp32_vs_cpu"]["numbers"]["raw_error"] > 1e-3
-    assert status["trained_clip_fp16_vs_fp32"]["status"] == "pass"  # both sides perturbed alike
+    assert status["shipped_clip_fp32_vs_cpu"]["status"] == status["fresh_n_clip_fp32_vs_cpu"]["status"] == "fail"
+    assert status["shipped_clip_fp32_vs_cpu"]["numbers"]["raw_error"] > 1e-3
+    assert status["shipped_clip_fp16_vs_fp32"]["status"] == "pass"  # both sides perturbed alike
 
 
 def test_running_out_of_time_is_recorded_as_skipped_and_an_exception_as_a_failure(gpu_check):

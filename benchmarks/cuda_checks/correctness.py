@@ -121,7 +121,7 @@ def check_correctness(plan: Plan, device: str, tolerances: dict[str, float], rec
     device-vs-CPU and stream-vs-clip ones on a fresh model of `plan.fresh`'s scale as well."""
     frames = synthetic_video(plan.check_frames, plan.check.img_size)
     trained = model_from_weights(shipped_weights()).eval()
-    _device_checks("trained", trained, frames, plan.check, plan.conf, device, tolerances, recorder,
+    _device_checks("shipped", trained, frames, plan.check, plan.conf, device, tolerances, recorder,
                    low_precision=True)
     fresh_frames = synthetic_frames(plan.fresh_frames, plan.fresh.img_size, seed=1)
     fresh = calibrated_model(plan.fresh, fresh_frames)
@@ -164,7 +164,7 @@ def check_onnx_half(model: TransVisDrone, frames: list[np.ndarray], plan: Plan, 
     engine on it with the device's provider against the PyTorch engine in fp32 on the device, both on
     square inputs (an export's input size is fixed). Skipped where onnxruntime lacks the device's
     provider (the export alone is the CPU suite's test)."""
-    name = "trained_onnx_fp16_stream_" + ("cuda" if device.startswith("cuda") else "cpu")
+    name = "shipped_onnx_fp16_stream_" + ("cuda" if device.startswith("cuda") else "cpu")
     try:
         import onnxruntime as ort
 
@@ -184,10 +184,10 @@ def check_onnx_half(model: TransVisDrone, frames: list[np.ndarray], plan: Plan, 
             try:
                 manifest = export_onnx(model, work, img_size=size.img_size, half=True)
             except ExportError as err:
-                recorder.add(Check("correctness", "trained_onnx_fp16_export", "fail", reason=str(err)))
+                recorder.add(Check("correctness", "shipped_onnx_fp16_export", "fail", reason=str(err)))
                 return
         errors = json.loads(manifest.read_text())["max_abs_error"]
-        recorder.add(Check("correctness", "trained_onnx_fp16_export", "pass",
+        recorder.add(Check("correctness", "shipped_onnx_fp16_export", "pass",
                            {f"{part}_max_abs_vs_fp32": err for part, err in errors.items()}, TOLERANCE["float16"],
                            reason="export_onnx checks each graph on onnxruntime's CPU provider", seconds=t["seconds"]))
         backend = OnnxStreamBackend(manifest, device)
