@@ -39,7 +39,7 @@ elif [ -x "$VENV/bin/python" ] && "$VENV/bin/python" -c "$DEPS" >>"$SETUP_LOG" 2
     PY="$VENV/bin/python"
     NOTE="reused $VENV"
 else
-    log "no Python with PyTorch on CUDA: creating $VENV"
+    log "no Python with PyTorch (on CUDA) and the package's dependencies: creating $VENV"
     python3 -m venv "$VENV" >>"$SETUP_LOG" 2>&1 \
         && "$VENV/bin/pip" install -q torch==2.14.1 torchvision==0.29.1 >>"$SETUP_LOG" 2>&1 \
         && "$VENV/bin/pip" install -q -e ".[export]" >>"$SETUP_LOG" 2>&1 \
@@ -51,7 +51,7 @@ export PYTHONPATH="$PWD/src${PYTHONPATH:+:$PYTHONPATH}"
 
 if [ "$NEED_CUDA" = 1 ] \
     && ! "$PY" -c 'import onnxruntime as o; assert "CUDAExecutionProvider" in o.get_available_providers()' 2>/dev/null; then
-    if timeout 120 "$PY" -m pip install -q --no-deps --retries 0 --timeout 10 --target "$VENV/ort" onnxruntime-gpu \
+    if timeout 60 "$PY" -m pip install -q --no-deps --retries 0 --timeout 10 --target "$VENV/ort" onnxruntime-gpu \
         >>"$SETUP_LOG" 2>&1; then
         export PYTHONPATH="$PWD/$VENV/ort:$PYTHONPATH"
         NOTE="$NOTE; onnxruntime-gpu installed"
