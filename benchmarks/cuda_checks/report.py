@@ -121,8 +121,8 @@ def markdown(report: dict[str, Any], checks: list[Check]) -> str:
              f"{report['elapsed_s']:.0f} s of a {report['budget_s']:.0f} s budget. Command: `{report['command']}`.",
              "", verdict, "", "## Checks", "", "| section | check | status | numbers | tolerance |",
              "|---|---|---|---|---|"]
-    lines += [f"| {c.section} | {c.name} | {c.status} | {_summary(c)} | {_fmt(c.tolerance) if c.tolerance else ''} |"
-              for c in checks if c.section in VERIFYING]
+    lines += [f"| {c.section} | {c.name} | {c.status} | {_summary(c)} | "
+              f"{'' if c.tolerance is None else _fmt(c.tolerance)} |" for c in checks if c.section in VERIFYING]
     lines += ["", "## Speed", "", "fp16, batch = streams stepped together; frames/s over all streams; latency is the "
               "time from a frame's arrival to its detections (the median of the repeats after warm-up). The paper "
               "reports " + ", ".join(f"{v} frames/s at {k} px" for k, v in PAPER_FPS.items())
