@@ -120,3 +120,17 @@ def test_weights_name_their_verifier_and_from_weights_loads_it_for_any_path(tmp_
             {"version": 1, "img_size": 320, "native_resolution": False, "verifier": hostile})})
         with pytest.raises(WeightsError, match="inference verifier must be a file name beside the weights"):
             Detector.from_weights(tmp_path / "bad.safetensors")
+
+
+def test_a_bf16_model_predicts_as_its_fp32_original():
+    torch.manual_seed(0)
+    det = Detector.from_config(ModelConfig.preset("n", num_frames=2, width_multiple=0.125))
+    with torch.no_grad():
+        for conv in det.model.head.m:
+            conv.bias.normal_(0.0, 2.0)
+    frames = [np.random.default_rng(i).integers(0, 255, (64, 64, 3), dtype=np.uint8) for i in range(3)]
+    full = det.predict(frames, img_size=64, conf=0.3)
+    low = Detector(det.model.to(torch.bfloat16)).predict(frames, img_size=64, conf=0.3)
+    for a, b in zip(full, low, strict=True):  # bf16 keeps 8 bits: compare the best, away from the threshold
+        assert len(a) > 10 and abs(len(a) - len(b)) <= 0.2 * len(a)
+        np.testing.assert_allclose(np.sort(b.scores)[-10:], np.sort(a.scores)[-10:], atol=0.05)
