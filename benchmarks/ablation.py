@@ -50,12 +50,12 @@ from transvisdrone.data.config import default_cache_dir
 from transvisdrone.data.dataset_yaml import load_dataset_spec
 from transvisdrone.data.sources import load_split
 from transvisdrone.data.video import Video
-from transvisdrone.evaluation import eval_settings, evaluate_videos, scored_frames
-from transvisdrone.metrics import Curves, evaluate
-from transvisdrone.metrics_frames import FramePredictions, FrameTruth
-from transvisdrone.stream import StreamingDetector
-from transvisdrone.verifier import ClipVerifier
-from transvisdrone.weights import inference_setup, read_metadata
+from transvisdrone.engine.evaluation import eval_settings, evaluate_videos, scored_frames
+from transvisdrone.metrics.evaluate import Curves, evaluate
+from transvisdrone.metrics.frames import FramePredictions, FrameTruth
+from transvisdrone.models.verifier import ClipVerifier
+from transvisdrone.stream.engine import StreamingDetector
+from transvisdrone.weights.format import inference_setup, read_metadata
 
 ROOT = Path(__file__).resolve().parents[1]
 ARMS = ("t1", "t3", "t5", "t5-inconsistent", "t5-256")

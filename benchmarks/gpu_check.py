@@ -6,7 +6,7 @@ Sections, in order of value, each skipped with its reason when the time budget h
    off) and fp16 / bf16 against fp32; the fp16 ONNX export on onnxruntime's CUDA provider.
 2. training: AMP steps of the trainer (finite, falling loss, GradScaler on, clips/s, memory per clip).
 3. distributed: `torchrun --nproc_per_node 1 -m transvisdrone train` over nccl with SyncBatchNorm.
-4. speed: `transvisdrone.bench` for `l`, T = 5 at 640 and 1280 px (batch 1 and 8 streams), `n` and
+4. speed: `transvisdrone.bench.runner` for `l`, T = 5 at 640 and 1280 px (batch 1 and 8 streams), `n` and
    `s` at 640, all fp16, then the goals; 5. compile: the engine under torch.compile with CUDA graphs.
 
 Writes `gpu_check.json` and `gpu_check.md` to `--out` after every check. Exits 1 when a check of

@@ -16,8 +16,8 @@ from pathlib import Path
 import torch
 
 from transvisdrone.config import ModelConfig
-from transvisdrone.model_info import count_parameters, gflops_per_frame
 from transvisdrone.models import build_model
+from transvisdrone.models.info import count_parameters, gflops_per_frame
 
 
 @torch.inference_mode()

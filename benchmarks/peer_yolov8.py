@@ -4,8 +4,8 @@ frames and scored by our own metrics.
 The peer sees what our models see: the frames of the train split at the resolution of the decoded-frame cache
 (longer side 320 by default), every K-th labelled frame, confuser videos included as negatives (frames with an
 empty label file). It is scored like `transvisdrone val`: on the labelled frames with `frame % every == 0`,
-boxes in the labels' (source) pixels, by `transvisdrone.metrics.evaluate`; its predictions file can be re-scored
-with `transvisdrone val --predictions FILE`.
+boxes in the labels' (source) pixels, by `transvisdrone.metrics.evaluate.evaluate`; its predictions file can be
+re-scored with `transvisdrone val --predictions FILE`.
 
 Ultralytics is AGPL-3.0 and a test-only dependency (requirements/test-nodeps.txt): only this script imports
 it, never the package under src/. It runs with YOLO_OFFLINE=1 and builds the model from `yolov8n.yaml`
@@ -46,14 +46,14 @@ import ultralytics.utils.torch_utils  # noqa: E402
 import yaml  # noqa: E402
 from ultralytics import YOLO  # noqa: E402
 
-from transvisdrone.commands.val import build_report, format_table  # noqa: E402
 from transvisdrone.data.config import default_cache_dir  # noqa: E402
 from transvisdrone.data.dataset_yaml import load_dataset_spec  # noqa: E402
 from transvisdrone.data.sources import load_split  # noqa: E402
 from transvisdrone.data.video import Video  # noqa: E402
-from transvisdrone.evaluation import scored_frames  # noqa: E402
-from transvisdrone.metrics_frames import FramePredictions, FrameTruth  # noqa: E402
-from transvisdrone.predictions_file import write_predictions_file  # noqa: E402
+from transvisdrone.engine.evaluation import scored_frames  # noqa: E402
+from transvisdrone.metrics.frames import FramePredictions, FrameTruth  # noqa: E402
+from transvisdrone.metrics.predictions_file import write_predictions_file  # noqa: E402
+from transvisdrone.metrics.report import build_report, format_table  # noqa: E402
 
 # Ultralytics' dataset check looks for Arial.ttf and, when matplotlib does not know it, asks the network for it
 # (YOLO_OFFLINE does not stop that request). The font only serves plots, which are off here.
@@ -301,7 +301,7 @@ def predict_videos(weights: str, videos: Sequence[Video], frames_by_video: dict[
 
 
 def truths_of(videos: Sequence[Video], frames_by_video: dict[str, list[int]]) -> list[FrameTruth]:
-    """The ground truth of the scored frames, as `transvisdrone.evaluation` builds it."""
+    """The ground truth of the scored frames, as `transvisdrone.engine.evaluation` builds it."""
     return [FrameTruth(video.name, frame, *video.boxes(frame))
             for video in videos for frame in frames_by_video.get(video.name, [])]
 

@@ -1,4 +1,4 @@
-"""The detection verifier (`transvisdrone.verifier`) on the real Svanström validation split.
+"""The detection verifier (`transvisdrone.models.verifier`) on the real Svanström validation split.
 
 The shipped verifier's recipe (about 12 minutes of harvest and 5 of training on this 2-core CPU):
 
@@ -33,11 +33,13 @@ from tqdm import tqdm
 
 from transvisdrone.api import Detector
 from transvisdrone.data.clips import clip_indices
-from transvisdrone.evaluation import detect_video, eval_settings, scored_frames
-from transvisdrone.metrics_frames import FramePredictions, FrameTruth
-from transvisdrone.predictions_file import write_predictions_file
-from transvisdrone.verifier import ClipVerifier, VerifierConfig, load_verifier, verify
-from transvisdrone.weights import inference_setup
+from transvisdrone.engine.evaluation import detect_video, eval_settings, scored_frames
+from transvisdrone.inference.verify import verify
+from transvisdrone.metrics.frames import FramePredictions, FrameTruth
+from transvisdrone.metrics.predictions_file import write_predictions_file
+from transvisdrone.models.verifier import ClipVerifier, VerifierConfig
+from transvisdrone.weights.format import inference_setup
+from transvisdrone.weights.verifier_file import load_verifier
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))

@@ -20,10 +20,10 @@ import numpy as np
 
 from transvisdrone.api import Detector
 from transvisdrone.cli import main
-from transvisdrone.metrics_frames import FramePredictions, FrameTruth
-from transvisdrone.predictions_file import write_predictions_file
-from transvisdrone.verifier import shipped_verifier
-from transvisdrone.weights import shipped_weights
+from transvisdrone.metrics.frames import FramePredictions, FrameTruth
+from transvisdrone.metrics.predictions_file import write_predictions_file
+from transvisdrone.weights.format import shipped_weights
+from transvisdrone.weights.verifier_file import shipped_verifier
 
 GOLDEN = Path(__file__).parent / "golden" / "outputs.json"
 CLIP = "svanstrom/visible/V_DRONE_001.mp4"  # 640x512: letterboxed, and cropped at source size by the verifier

@@ -29,8 +29,9 @@ from safetensors.torch import save_file
 
 from transvisdrone.config import ModelConfig
 from transvisdrone.models import build_model
-from transvisdrone.verifier import ClipVerifier, VerifierConfig, save_verifier
-from transvisdrone.weights import state_tensors
+from transvisdrone.models.verifier import ClipVerifier, VerifierConfig
+from transvisdrone.weights.format import state_tensors
+from transvisdrone.weights.verifier_file import save_verifier
 
 PROTOCOLS = range(pickle.HIGHEST_PROTOCOL + 1)
 

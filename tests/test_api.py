@@ -7,12 +7,12 @@ import pytest
 import torch
 
 from transvisdrone.api import Detector
-from transvisdrone.clip_runner import frame_to_tensor
 from transvisdrone.config import ModelConfig
 from transvisdrone.data.clips import clip_indices
 from transvisdrone.data.letterbox import letterbox_params
 from transvisdrone.errors import ConfigError, WeightsError
-from transvisdrone.postprocess import postprocess
+from transvisdrone.inference.clip_runner import frame_to_tensor
+from transvisdrone.inference.postprocess import postprocess
 
 
 def test_causal_clip_puts_the_frame_of_interest_last_and_repeats_the_first_frame():
@@ -78,10 +78,10 @@ def test_classes_are_chosen_by_name_or_index():
 
 @pytest.mark.parametrize("trained", [320, 256])
 def test_from_weights_runs_at_the_size_the_weights_were_trained_at(trained, tmp_path, monkeypatch):
-    import transvisdrone.clip_runner as clip_runner
-    from transvisdrone.inference_setup import InferenceSetup
+    import transvisdrone.inference.clip_runner as clip_runner
     from transvisdrone.models import build_model
-    from transvisdrone.weights import save_weights
+    from transvisdrone.weights.format import save_weights
+    from transvisdrone.weights.setup import InferenceSetup
 
     path = tmp_path / "w.safetensors"
     save_weights(build_model(ModelConfig.preset("n", num_frames=2, width_multiple=0.125)), path,
@@ -101,10 +101,11 @@ def test_from_weights_runs_at_the_size_the_weights_were_trained_at(trained, tmp_
 
 
 def test_weights_name_their_verifier_and_from_weights_loads_it_for_any_path(tmp_path):
-    from transvisdrone.inference_setup import InferenceSetup
     from transvisdrone.models import build_model
-    from transvisdrone.verifier import ClipVerifier, VerifierConfig, save_verifier
-    from transvisdrone.weights import save_weights
+    from transvisdrone.models.verifier import ClipVerifier, VerifierConfig
+    from transvisdrone.weights.format import save_weights
+    from transvisdrone.weights.setup import InferenceSetup
+    from transvisdrone.weights.verifier_file import save_verifier
 
     model = build_model(ModelConfig.preset("n", num_frames=2, width_multiple=0.125))
     save_verifier(ClipVerifier(VerifierConfig(num_frames=2, width=4)), tmp_path / "v.safetensors")

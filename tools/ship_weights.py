@@ -17,9 +17,9 @@ from pathlib import Path
 
 from safetensors.torch import save_file
 
-from transvisdrone.inference_setup import InferenceSetup
-from transvisdrone.verifier import SHIPPED_VERIFIER
-from transvisdrone.weights import SHIPPED_WEIGHTS, atomic_write, inference_setup, load_weights, read_metadata
+from transvisdrone.weights.format import SHIPPED_WEIGHTS, atomic_write, inference_setup, load_weights, read_metadata
+from transvisdrone.weights.setup import InferenceSetup
+from transvisdrone.weights.verifier_file import SHIPPED_VERIFIER
 
 
 def validation_line(result: dict) -> str:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from transvisdrone.postprocess import Detections
+from transvisdrone.inference.postprocess import Detections
 
 #: Largest distance (box coordinates / input side, or score) at which two detections are the same one.
 NEAR = 0.1

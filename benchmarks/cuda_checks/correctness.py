@@ -25,15 +25,15 @@ import torch
 from torch import nn
 
 from transvisdrone import Detector
-from transvisdrone.api import frame_to_tensor
-from transvisdrone.bench_modes import synthetic_frames
+from transvisdrone.bench.modes import synthetic_frames
 from transvisdrone.config import ModelConfig
 from transvisdrone.data.letterbox import letterbox_params
 from transvisdrone.data.synthetic import SynthConfig, SyntheticVideo
+from transvisdrone.inference.clip_runner import frame_to_tensor
+from transvisdrone.inference.postprocess import Detections
 from transvisdrone.models import TransVisDrone, build_model
-from transvisdrone.postprocess import Detections
-from transvisdrone.stream import StreamingDetector
-from transvisdrone.weights import model_from_weights, shipped_weights
+from transvisdrone.stream.engine import StreamingDetector
+from transvisdrone.weights.format import model_from_weights, shipped_weights
 
 from .compare import compare_detections, detections_agree, raw_error
 from .plan import ModelSize, Plan
@@ -168,8 +168,8 @@ def check_onnx_half(model: TransVisDrone, frames: list[np.ndarray], plan: Plan, 
     try:
         import onnxruntime as ort
 
-        from transvisdrone.export import TOLERANCE, ExportError, export_onnx
-        from transvisdrone.stream_onnx import OnnxStreamBackend
+        from transvisdrone.export.onnx import TOLERANCE, ExportError, export_onnx
+        from transvisdrone.export.onnx_backend import OnnxStreamBackend
     except ImportError as err:
         recorder.add(Check("correctness", name, "skipped", reason=f"onnx export unavailable: {err}"))
         return

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-#: The modes of the paper's speed table (`transvisdrone.bench_modes`): YOLOv5 (T = 1), the clip model
+#: The modes of the paper's speed table (`transvisdrone.bench.modes`): YOLOv5 (T = 1), the clip model
 #: on each frame's sliding clip, exact streaming, and causal streaming with every layer cached.
 TABLE_MODES = ("yolov5", "naive_sliding", "streaming", "streaming_causal_cached")
 STREAM_MODES = ("yolov5", "streaming", "streaming_causal_cached")
@@ -28,7 +28,7 @@ class ModelSize:
 
 @dataclass(frozen=True)
 class SpeedCase:
-    """One `transvisdrone.bench` run: a model size, streams batched, modes, and the seconds it needs."""
+    """One `transvisdrone.bench.runner` run: a model size, streams batched, modes, and the seconds it needs."""
 
     size: ModelSize
     batch: int

@@ -1,4 +1,4 @@
-"""Speed on the device: the paper's table through `transvisdrone.bench`, the goals, and torch.compile.
+"""Speed on the device: the paper's table through `transvisdrone.bench.runner`, the goals, and torch.compile.
 
 Each case is one `run_benchmark` (modes round-robin, warm-up excluded, the median of the repeats),
 fp16, with cuDNN's autotuner on. A case that raises (out of memory at 1280 px x 8, say) is recorded
@@ -16,10 +16,10 @@ from contextlib import contextmanager
 import numpy as np
 import torch
 
-from transvisdrone.bench import BenchConfig, run_benchmark
-from transvisdrone.bench_modes import bench_model, synthetic_frames
+from transvisdrone.bench.modes import bench_model, synthetic_frames
+from transvisdrone.bench.runner import BenchConfig, run_benchmark
 from transvisdrone.models import TransVisDrone
-from transvisdrone.stream import StreamingDetector, TorchStreamBackend
+from transvisdrone.stream.engine import StreamingDetector, TorchStreamBackend
 
 from .compare import compare_detections
 from .plan import Plan, SpeedCase

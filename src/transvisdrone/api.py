@@ -10,19 +10,20 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
-from .clip_runner import ClipRunner, InferenceSettings
 from .config import ModelConfig
 from .data.clips import clip_indices
 from .data.letterbox import letterbox_params
 from .errors import ConfigError, WeightsError
-from .inference_setup import InferenceSetup
+from .inference.clip_runner import ClipRunner, InferenceSettings
+from .inference.postprocess import Detections
 from .models import TransVisDrone, build_model
-from .postprocess import Detections
-from .verifier import ClipVerifier, load_verifier
-from .weights import inference_setup, model_from_weights, save_weights, shipped_weights
+from .models.verifier import ClipVerifier
+from .weights.format import inference_setup, model_from_weights, save_weights, shipped_weights
+from .weights.setup import InferenceSetup
+from .weights.verifier_file import load_verifier
 
 if TYPE_CHECKING:
-    from .stream import FrameResult
+    from .stream.engine import FrameResult
 
 
 def verifier_file(weights: Path, setup: InferenceSetup, verifier: str | Path | bool | None) -> Path | None:
@@ -84,7 +85,8 @@ class Detector:
         path = Path(path) if path is not None else shipped_weights()
         setup = inference_setup(path)
         chosen = verifier_file(path, setup, verifier)
-        return cls(model_from_weights(path), device, load_verifier(chosen) if chosen else None, setup)
+        checker = load_verifier(chosen) if chosen else None  # the smaller file first: a bad one fails at once
+        return cls(model_from_weights(path), device, checker, setup)
 
     @classmethod
     def shipped(cls, device: str | torch.device = "cpu") -> Detector:
@@ -152,9 +154,9 @@ class Detector:
         Yields:
             One `stream.FrameResult` per frame, boxes in original-frame pixels.
         """
-        from .sources import open_source
-        from .stream import StreamingDetector, stream_frames
-        from .track import ByteTracker
+        from .stream.engine import StreamingDetector, stream_frames
+        from .stream.sources import open_source
+        from .stream.tracker import ByteTracker
 
         tracker = ByteTracker.for_threshold(conf) if track else None
         engine = StreamingDetector.from_model(self.model, cache_layers=cache_layers,

@@ -55,7 +55,7 @@ def format_report(report: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..airborne import evaluate_airborne, load_groundtruth, load_results
+    from ..airborne.metrics import evaluate_airborne, load_groundtruth, load_results
 
     gt = load_groundtruth(args.gt)
     report = evaluate_airborne(gt, load_results(args.results, gt), min_score=args.min_score,

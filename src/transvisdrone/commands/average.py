@@ -13,7 +13,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..weights_average import average_weights
+    from ..weights.averaging import average_weights
 
     average_weights(args.weights, args.out)
     print(f"averaged {len(args.weights)} weights files -> {args.out}")

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..bench_config import MODES
+from ..bench.config import MODES
 from .options import device, img_size, non_negative_int, positive_int
 
 
@@ -55,7 +55,7 @@ def _command(args: argparse.Namespace) -> str:
 def run(args: argparse.Namespace) -> int:
     import torch
 
-    from ..bench import BenchConfig, format_table, rss_profile, run_benchmark
+    from ..bench.runner import BenchConfig, format_table, rss_profile, run_benchmark
 
     if args.threads:
         torch.set_num_threads(args.threads)

@@ -19,8 +19,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..models import build_model
-    from ..weights import load_matching, save_weights
-    from ..yolov5_import import convert_yolov5
+    from ..weights.format import load_matching, save_weights
+    from ..weights.yolov5 import convert_yolov5
 
     cfg, state = convert_yolov5(args.checkpoint, num_frames=args.frames)
     model = build_model(cfg)

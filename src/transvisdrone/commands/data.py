@@ -199,7 +199,7 @@ def _bench(args: argparse.Namespace) -> int:
 
 def _hard_negatives(args: argparse.Namespace) -> int:
     from ..data.hard_negatives import mine_hard_negatives, with_neighbours, write_hard_negatives
-    from ..predictions_file import read_predictions_file
+    from ..metrics.predictions_file import read_predictions_file
 
     predictions = read_predictions_file(args.predictions)
     hard = mine_hard_negatives(predictions, args.conf)

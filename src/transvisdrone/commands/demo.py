@@ -44,11 +44,11 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from ..api import Detector, verifier_file
-    from ..metrics import FramePredictions, FrameTruth, evaluate
-    from ..outputs import open_writer
-    from ..outputs_video import AnnotatedVideo
-    from ..sources import open_source
-    from ..weights import inference_setup, shipped_weights, synthetic_demo_weights
+    from ..metrics.evaluate import FramePredictions, FrameTruth, evaluate
+    from ..stream.sources import open_source
+    from ..stream.video_writer import AnnotatedVideo
+    from ..stream.writers import open_writer
+    from ..weights.format import inference_setup, shipped_weights, synthetic_demo_weights
 
     # The real-video weights do not know the generated clip's rendered drones (out of their domain),
     # so the generated clip runs the weights trained on such clips.

@@ -8,12 +8,12 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..outputs import FORMATS
+from ..stream.writers import FORMATS
 from .options import device, img_size, positive_int, probability
 from .verifier_args import add_verifier_arguments, verifier_choice
 
 if TYPE_CHECKING:
-    from ..stream import StreamingDetector
+    from ..stream.engine import StreamingDetector
 
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
@@ -55,17 +55,17 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
 
 
 def _engine(args: argparse.Namespace, conf: float) -> tuple[StreamingDetector, list[str]]:
-    from ..stream import StreamingDetector, TorchStreamBackend
+    from ..stream.engine import StreamingDetector, TorchStreamBackend
 
     if args.backend == "onnxruntime":
         from ..errors import ConfigError
-        from ..stream_onnx import OnnxStreamBackend
+        from ..export.onnx_backend import OnnxStreamBackend
 
         if args.weights is None:
             raise ConfigError("--backend onnxruntime needs --weights: an export's .onnx.json or its folder")
         if args.augment:
             raise ConfigError("--augment runs on --backend torch only")
-        from ..verifier import load_verifier
+        from ..weights.verifier_file import load_verifier
 
         backend = OnnxStreamBackend(args.weights, args.device)
         cfg, img = backend.cfg, args.img or 640  # an export's fixed input size overrides it
@@ -100,11 +100,11 @@ def run(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from ..outputs import open_writer
-    from ..outputs_video import AnnotatedVideo
-    from ..sources import open_source
-    from ..stream import stream_frames
-    from ..track import ByteTracker
+    from ..stream.engine import stream_frames
+    from ..stream.sources import open_source
+    from ..stream.tracker import ByteTracker
+    from ..stream.video_writer import AnnotatedVideo
+    from ..stream.writers import open_writer
 
     written = _written_threshold(args)
     tracker = ByteTracker.for_threshold(args.conf, args.track_low_conf) if args.track else None

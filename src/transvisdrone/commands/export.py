@@ -27,8 +27,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import ConfigError
-    from ..export import export_onnx
-    from ..weights import inference_setup, model_from_weights, weights_or_shipped
+    from ..export.onnx import export_onnx
+    from ..weights.format import inference_setup, model_from_weights, weights_or_shipped
 
     weights = weights_or_shipped(args.weights)
     beside = weights.parent if args.weights is not None else Path("runs/export")  # never inside the package

@@ -24,9 +24,9 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..model_info import count_parameters, gflops_per_frame
     from ..models import build_model
-    from ..weights import model_from_weights
+    from ..models.info import count_parameters, gflops_per_frame
+    from ..weights.format import model_from_weights
 
     if args.weights:
         model = model_from_weights(args.weights)

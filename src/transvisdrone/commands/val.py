@@ -8,13 +8,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..data.config import default_cache_dir
-from ..errors import ConfigError, DataError
+from ..errors import ConfigError
 from .options import device, img_size, positive_int, probability
 from .verifier_args import add_verifier_arguments, verifier_choice
 
 if TYPE_CHECKING:
-    from ..metrics import Metrics
-    from ..metrics_frames import FramePredictions, FrameTruth
+    from ..metrics.frames import FramePredictions, FrameTruth
 
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
@@ -51,72 +50,15 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.set_defaults(func=run)
 
 
-def _encounters(truths: list[FrameTruth], predictions: list[FramePredictions], fps: dict[str, float],
-                conf: float | None) -> tuple[dict[str, object] | None, str | None]:
-    """(the encounter-rate report, None) where defined, else (None, why not)."""
-    from ..metrics_encounters import encounter_rate
-
-    if conf is None:
-        return None, "no operating point (no target or no detection)"
-    missing = sorted({t.video for t in truths} - set(fps))
-    if missing:
-        return None, f"no fps for video(s) {', '.join(missing[:3])}"
-    try:
-        return encounter_rate(truths, predictions, fps, conf).to_dict(), None
-    except DataError as err:
-        return None, str(err)
-
-
-def build_report(truths: list[FrameTruth], predictions: list[FramePredictions], fps: dict[str, float]
-                 ) -> tuple[Metrics, dict[str, object]]:
-    """(`Metrics`, metrics.json's dict) of scored frames: protocol metrics, legacy AP, encounter rate."""
-    from ..metrics import evaluate
-    from ..metrics_legacy import legacy_published_ap
-
-    if not truths:
-        raise DataError("no scored frame: the split has no labelled frame of interest on the --every grid")
-    metrics = evaluate(truths, predictions)
-    report = metrics.to_dict()
-    report["legacy_published_ap"] = legacy_published_ap(truths, predictions)
-    encounters, why = _encounters(truths, predictions, fps, metrics.conf_best_f1)
-    report["encounter_rate"] = None if encounters is None else encounters["rate"]
-    report["encounters"] = encounters if encounters is not None else {"undefined": why}
-    return metrics, report
-
-
-def _fmt(value: object, digits: int = 4) -> str:
-    return "n/a" if value is None else f"{value:.{digits}f}"
-
-
-def format_table(report: dict) -> str:
-    """metrics.json's headline numbers as a readable table."""
-    legacy = report["legacy_published_ap"]
-    rows = [("AP50 (11-point, paper)", report["ap50"]), ("AP50 (all-point)", report["ap50_all_point"]),
-            ("AP50 (COCO 101-point)", report["ap50_coco"]), ("AP50:95", report["ap50_95"]),
-            ("precision @ best F1", report["precision"]), ("recall @ best F1", report["recall"]),
-            ("F1 (best)", report["f1"]), ("FPPI @ best F1", report["fppi"]),
-            ("encounter rate (3 s)", report["encounter_rate"]),
-            ("AP50 as the published code printed", legacy["ap50"])]
-    rows += [(f"recall, targets {name} px ({report['targets_by_size'][name]})", value)
-             for name, value in report["recall_by_size"].items()]
-    lines = [f"scored frames {report['frames']}, targets {report['targets']},"
-             f" detections {report['predictions']}"]
-    lines += [f"  {name:<40}{_fmt(value):>10}" for name, value in rows]
-    if report.get("fps") is not None:
-        lines.append(f"  speed: {report['fps']:.2f} scored frames/s, {report['fps_processed']:.2f} frames/s"
-                     f" through backbone + neck ({report['seconds']:.1f} s)")
-    return "\n".join(lines)
-
-
 def _evaluate(args: argparse.Namespace
               ) -> tuple[list[FrameTruth], list[FramePredictions], dict[str, float], dict[str, object]]:
     """Run the model over the split: (truths, predictions, fps per video, timing dict)."""
     from ..api import Detector, verifier_file
     from ..data.dataset_yaml import load_dataset_spec
     from ..data.sources import load_split
-    from ..evaluation import eval_settings, evaluate_videos
-    from ..predictions_file import write_predictions_file
-    from ..weights import inference_setup, weights_or_shipped
+    from ..engine.evaluation import eval_settings, evaluate_videos
+    from ..metrics.predictions_file import write_predictions_file
+    from ..weights.format import inference_setup, weights_or_shipped
 
     if args.data is None:
         raise ConfigError("val needs --data (or --predictions FILE to re-score)")
@@ -146,8 +88,9 @@ def _evaluate(args: argparse.Namespace
 def _airborne(args: argparse.Namespace, predictions: list[FramePredictions], conf: float | None
               ) -> dict[str, object] | None:
     """AOT results file and challenge metrics when the data YAML is of format aot, else None."""
+    from ..airborne.evaluation import evaluate_aot
     from ..data.dataset_yaml import load_dataset_spec
-    from ..evaluation_aot import evaluate_aot
+    from ..metrics.report import format_value
 
     if args.data is None:
         return None
@@ -155,14 +98,16 @@ def _airborne(args: argparse.Namespace, predictions: list[FramePredictions], con
     if spec.format != "aot":
         return None
     report = evaluate_aot(spec, predictions, args.out, conf, args.every if args.predictions is None else None)
-    print(f"AOT at min score {report['min_score']:g}: FPPI {_fmt(report['fppi'])}, HFAR {_fmt(report['hfar'], 2)},"
-          f" AFDR {_fmt(report['afdr'])}, EDR {_fmt(report['edr'])}; track ids: {report['track_ids']}")
+    print(f"AOT at min score {report['min_score']:g}: FPPI {format_value(report['fppi'])}, "
+          f"HFAR {format_value(report['hfar'], 2)}, AFDR {format_value(report['afdr'])}, "
+          f"EDR {format_value(report['edr'])}; track ids: {report['track_ids']}")
     return report
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..metrics_curves import save_curves
-    from ..predictions_file import read_predictions_file
+    from ..metrics.curves import save_curves
+    from ..metrics.predictions_file import read_predictions_file
+    from ..metrics.report import build_report, format_table
 
     if args.predictions is not None:
         contents = read_predictions_file(args.predictions)

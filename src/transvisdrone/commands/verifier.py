@@ -49,8 +49,8 @@ def _harvest(args: argparse.Namespace) -> None:
     from ..api import Detector
     from ..data.dataset_yaml import load_dataset_spec
     from ..data.sources import load_split
-    from ..verifier import VerifierConfig
-    from ..verifier_training import harvest_crops, save_crops
+    from ..engine.verifier_training import harvest_crops, save_crops
+    from ..models.verifier import VerifierConfig
     detector = Detector.from_weights(args.weights, args.device, verifier=False)
     spec = load_dataset_spec(args.data)
     if args.split not in spec.splits:
@@ -66,8 +66,9 @@ def _harvest(args: argparse.Namespace) -> None:
 
 
 def _train(args: argparse.Namespace) -> None:
-    from ..verifier import VerifierConfig, save_verifier
-    from ..verifier_training import fit_verifier, load_crops
+    from ..engine.verifier_training import fit_verifier, load_crops
+    from ..models.verifier import VerifierConfig
+    from ..weights.verifier_file import save_verifier
 
     crops = load_crops(args.crops)
     begin = time.perf_counter()

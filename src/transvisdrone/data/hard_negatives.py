@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DataError
-from ..predictions_file import PredictionsFile
+from ..metrics.predictions_file import PredictionsFile
 from .video import Video
 
 HEADER = ("video", "frame", "score")

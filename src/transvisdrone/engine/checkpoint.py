@@ -15,9 +15,9 @@ import torch
 from ..config import ModelConfig, from_dict
 from ..errors import ConfigError, WeightsError
 from ..models import build_model
-from ..safetensors_file import check_shapes, meta_shapes
-from ..torch_checkpoint import read_torch_checkpoint
-from ..weights import atomic_write
+from ..weights.format import atomic_write
+from ..weights.safetensors_file import check_shapes, meta_shapes
+from ..weights.torch_checkpoint import read_torch_checkpoint
 from .train_config import TrainConfig
 
 

@@ -9,13 +9,13 @@ from pathlib import Path
 import torch
 from torch.utils.data import DataLoader, DistributedSampler
 
-from ..anchors import label_sizes, refit_if_needed
 from ..data.dataset import ClipDataset, build_dataset, collate_clips
 from ..data.dataset_yaml import load_dataset_spec
 from ..errors import ConfigError, WeightsError
 from ..models import TransVisDrone, build_model
-from ..weights import load_matching, load_weights
-from ..yolov5_import import convert_yolov5
+from ..weights.format import load_matching, load_weights
+from ..weights.yolov5 import convert_yolov5
+from .autoanchor import label_sizes, refit_if_needed
 from .train_config import TrainConfig
 
 

@@ -20,10 +20,10 @@ from tqdm import tqdm
 
 from ..config import ModelConfig
 from ..errors import TransVisDroneError
-from ..inference_setup import InferenceSetup
 from ..loss import YoloLoss
 from ..models import build_model
-from ..weights import save_weights
+from ..weights.format import save_weights
+from ..weights.setup import InferenceSetup
 from . import run_log
 from .checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from .distributed import DistInfo, mean_over_processes

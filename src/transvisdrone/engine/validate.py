@@ -6,9 +6,9 @@ import torch
 
 from ..api import Detector
 from ..data.video import Video
-from ..evaluation import eval_settings, evaluate_videos
-from ..metrics import Metrics, evaluate
+from ..metrics.evaluate import Metrics, evaluate
 from ..models import TransVisDrone
+from .evaluation import eval_settings, evaluate_videos
 
 
 @torch.inference_mode()

@@ -9,6 +9,7 @@ bias) and replaces its forward by `window_attention_3d`, which adds the `causal`
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import partial
 
 import torch
@@ -29,7 +30,47 @@ def _region_ids(size: int, window: int, shift: int) -> torch.Tensor:
     return ids
 
 
-def _window_mask(padded: tuple[int, int, int], window: tuple[int, int, int], shift: tuple[int, int, int],
+@dataclass(frozen=True)
+class WindowGeometry:
+    """Effective windows of one Swin layer at one feature-map size (`window_geometry`).
+
+    Attributes:
+        size: (T, H, W) of the input.
+        window: (T, Wh, Ww); a window dimension shrinks to the input where the input is smaller.
+        shift: (0, Sh, Sw) cyclic shift; zero where the window covers the whole axis.
+        padded: (T, Hp, Wp), H and W zero-padded to window multiples.
+    """
+
+    size: tuple[int, int, int]
+    window: tuple[int, int, int]
+    shift: tuple[int, int, int]
+    padded: tuple[int, int, int]
+
+    @property
+    def grid(self) -> tuple[int, int]:
+        """Windows along H and W."""
+        return self.padded[1] // self.window[1], self.padded[2] // self.window[2]
+
+    @property
+    def cells(self) -> int:
+        """Cells of one frame in one window, n = Wh*Ww."""
+        return self.window[1] * self.window[2]
+
+
+def window_geometry(window_size: tuple[int, int, int], shift_size: tuple[int, int, int],
+                    size: tuple[int, int, int]) -> WindowGeometry:
+    """The windows of a (shifted) 3-D window attention over a (T, H, W) `size` input: a window
+    dimension shrinks to the input where the input is smaller (and its shift drops to 0), and the
+    input is zero-padded to window multiples."""
+    window, shift = list(window_size), list(shift_size)
+    for i, s in enumerate(size):
+        if s <= window[i]:
+            window[i], shift[i] = s, 0
+    padded = tuple(s + (window[i] - s % window[i]) % window[i] for i, s in enumerate(size))
+    return WindowGeometry(tuple(size), tuple(window), tuple(shift), padded)
+
+
+def window_mask(padded: tuple[int, int, int], window: tuple[int, int, int], shift: tuple[int, int, int],
                  causal: bool, device: torch.device, dtype: torch.dtype) -> torch.Tensor | None:
     """Additive mask for every window, [nW, N, N] with N = Wt*Wh*Ww, or None when nothing is masked.
 
@@ -64,13 +105,9 @@ def window_attention_3d(x: torch.Tensor, attn: ShiftedWindowAttention3d, causal:
         Tensor[B, T, H, W, C].
     """
     b, t, h, w, c = x.shape
-    window, shift = list(attn.window_size), list(attn.shift_size)
-    for i, size in enumerate((t, h, w)):
-        if size <= window[i]:
-            window[i], shift[i] = size, 0
-    pad = [(window[i] - s % window[i]) % window[i] for i, s in enumerate((t, h, w))]
-    x = F.pad(x, (0, 0, 0, pad[2], 0, pad[1], 0, pad[0]))  # zero-pad to window multiples
-    tp, hp, wp = t + pad[0], h + pad[1], w + pad[2]
+    geo = window_geometry(attn.window_size, attn.shift_size, (t, h, w))
+    window, shift, (tp, hp, wp) = geo.window, geo.shift, geo.padded
+    x = F.pad(x, (0, 0, 0, wp - w, 0, hp - h, 0, tp - t))  # zero-pad to window multiples
     if sum(shift) > 0:
         x = torch.roll(x, shifts=(-shift[0], -shift[1], -shift[2]), dims=(1, 2, 3))
     nt, nh, nw = tp // window[0], hp // window[1], wp // window[2]
@@ -80,8 +117,8 @@ def window_attention_3d(x: torch.Tensor, attn: ShiftedWindowAttention3d, causal:
     heads = attn.num_heads
     # B*nW,N,3C -> 3, B, nW, heads, N, C/heads
     qkv = attn.qkv(x).reshape(b, nt * nh * nw, n, 3, heads, c // heads).permute(3, 0, 1, 4, 2, 5)
-    bias = attn.get_relative_position_bias(window).to(x.dtype)  # 1,heads,N,N
-    mask = _window_mask((tp, hp, wp), tuple(window), tuple(shift), causal, x.device, x.dtype)
+    bias = attn.get_relative_position_bias(list(window)).to(x.dtype)  # 1,heads,N,N
+    mask = window_mask(geo.padded, window, shift, causal, x.device, x.dtype)
     if mask is not None:
         bias = bias + mask[:, None]  # nW,heads,N,N, broadcast over B
     dropout = attn.attention_dropout if attn.training else 0.0

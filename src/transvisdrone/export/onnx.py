@@ -1,0 +1,188 @@
+"""ONNX export: the clip model and, for streaming, its two parts, each checked with onnxruntime.
+
+Files written to the output folder, for a model named NAME:
+
+- `NAME.clip.onnx`: clips Tensor[B, T, 3, H, W] -> per level raw Tensor[B, T, A, H_l, W_l, 5 + C].
+- `NAME.frame.onnx`: backbone + neck, frames Tensor[N, 3, H, W] -> per level features
+  Tensor[N, C_l, H_l, W_l].
+- `NAME.temporal.onnx`: temporal blocks + head for the newest frame, per level the features of
+  the last T frames Tensor[B, T, C_l, H_l, W_l] (oldest first) -> per level raw
+  Tensor[B, A, H_l, W_l, 5 + C].
+- `NAME.onnx.json`: the manifest `stream_onnx.OnnxStreamBackend` reads (model config, input
+  size, dtype, file and tensor names, the errors measured at export).
+
+The input size is fixed (window padding and the attention masks depend on it); the batch is
+dynamic with `dynamic_batch`. Each graph is run with onnxruntime on random input and compared
+with PyTorch in fp32: to 1e-4 (absolute and relative) for fp32 graphs, to 2e-2 for fp16 ones.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..errors import TransVisDroneError
+from ..models import TransVisDrone
+from ..models.newest_frame import newest_frame_block, plan_block
+
+FORMAT = "transvisdrone-onnx"
+TOLERANCE = {"float32": 1e-4, "float16": 2e-2}
+
+
+class ExportError(TransVisDroneError):
+    """Exporting failed, or an exported graph disagrees with PyTorch."""
+
+
+class FramePart(nn.Module):
+    """Backbone + neck of independent frames."""
+
+    def __init__(self, model: TransVisDrone) -> None:
+        super().__init__()
+        self.model = model
+
+    def forward(self, frames: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        return tuple(self.model.extract(frames))
+
+
+class TemporalPart(nn.Module):
+    """Temporal blocks + head for the newest frame of T cached feature sets (`stream_temporal`).
+
+    Args:
+        model: The detector.
+        sizes: Per level the feature map's (H, W): the window gathers and attention biases are
+            made here, so that the graph holds them as constants.
+    """
+
+    def __init__(self, model: TransVisDrone, sizes: list[tuple[int, int]]) -> None:
+        super().__init__()
+        self.model = model
+        param = next(model.parameters())
+        with torch.no_grad():
+            self.plans = [plan_block(block, h, w, param.device, param.dtype)
+                          for block, (h, w) in zip(model.temporal or [], sizes, strict=False)]
+
+    def forward(self, *feats: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        if self.model.temporal is None:
+            newest = [x[:, -1] for x in feats]
+        else:
+            newest = [newest_frame_block(block, x, plan)
+                      for block, x, plan in zip(self.model.temporal, feats, self.plans, strict=True)]
+        return tuple(self.model.head(newest))
+
+
+class ClipPart(nn.Module):
+    """The clip model, outputs as a tuple."""
+
+    def __init__(self, model: TransVisDrone) -> None:
+        super().__init__()
+        self.model = model
+
+    def forward(self, clips: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        return tuple(self.model(clips))
+
+
+def _part(name: str, model: TransVisDrone, sizes: list[tuple[int, int]]) -> nn.Module:
+    if name == "temporal":
+        return TemporalPart(model, sizes)
+    return ClipPart(model) if name == "clip" else FramePart(model)
+
+
+def _parts(clips: torch.Tensor, feats: list[torch.Tensor], levels: list[str],
+           raw: list[str]) -> dict[str, tuple[list[str], list[str], tuple[torch.Tensor, ...]]]:
+    """Per part: (input names, output names, example inputs)."""
+    return {"clip": (["clips"], [f"clip_{r}" for r in raw], (clips,)),
+            "frame": (["frames"], [f"features{i}" for i in range(len(levels))], (clips[:, -1],)),
+            "temporal": (levels, raw, tuple(feats))}
+
+
+def _export(module: nn.Module, args: tuple[torch.Tensor, ...], path: Path, inputs: list[str], outputs: list[str],
+            dynamic_batch: bool, opset: int) -> None:
+    axes = {name: {0: "batch"} for name in inputs + outputs} if dynamic_batch else None
+    with warnings.catch_warnings(), torch.no_grad():
+        # the TorchScript-based exporter: shapes are static here, its warnings say so
+        warnings.simplefilter("ignore")
+        torch.onnx.export(module, args, str(path), dynamo=False, opset_version=opset, input_names=inputs,
+                          output_names=outputs, dynamic_axes=axes, do_constant_folding=True)
+
+
+def _check(path: Path, module: nn.Module, args: tuple[torch.Tensor, ...], inputs: list[str], dtype: str) -> float:
+    """Max abs error of onnxruntime against (fp32) PyTorch `module`, raising `ExportError` beyond the tolerance."""
+    import onnxruntime as ort
+
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    feed = {name: a.cpu().numpy().astype(dtype) for name, a in zip(inputs, args, strict=True)}
+    got = session.run(None, feed)
+    with torch.no_grad():
+        ref = module(*args)
+    tol, worst = TOLERANCE[dtype], 0.0
+    for name, g, r in zip([o.name for o in session.get_outputs()], got, ref, strict=True):
+        r = r.cpu().numpy()
+        err = float(np.abs(g.astype(np.float32) - r).max())
+        worst = max(worst, err)
+        if not np.allclose(g.astype(np.float32), r, rtol=tol, atol=tol):
+            raise ExportError(f"{path}: output {name} differs from PyTorch by up to {err:.3g} (tolerance {tol})")
+    return worst
+
+
+def export_onnx(model: TransVisDrone, out_dir: str | Path, name: str = "model", img_size: int = 640,
+                half: bool = False, dynamic_batch: bool = False, opset: int = 17) -> Path:
+    """Write the clip model and the two streaming parts as ONNX, checked against PyTorch.
+
+    Args:
+        model: The detector (CPU; put in eval mode).
+        out_dir: Output folder (created).
+        name: File name stem.
+        img_size: Square network input, a multiple of the coarsest stride (e.g. 640).
+        half: Export fp16 graphs (for GPUs / TensorRT); checked against fp32 PyTorch.
+        dynamic_batch: Make the batch dimension dynamic (several streams per call).
+        opset: ONNX opset.
+
+    Returns:
+        The manifest path `<out_dir>/<name>.onnx.json`.
+
+    Raises:
+        ExportError: onnx/onnxruntime missing, or a graph disagrees with PyTorch.
+    """
+    try:
+        import onnx  # noqa: F401
+        import onnxruntime  # noqa: F401
+    except ImportError as err:
+        raise ExportError(f"ONNX export needs onnx and onnxruntime: pip install 'transvisdrone[export]' ({err})") \
+            from None
+    stride = max(model.strides)
+    if img_size % stride:
+        raise ExportError(f"--img must be a multiple of {stride}, got {img_size}")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    model = copy.deepcopy(model).cpu().float().eval()
+    dtype = torch.float16 if half else torch.float32
+    t, batch = model.num_frames, 2 if dynamic_batch else 1
+    levels = [f"level{i}" for i in range(len(model.strides))]
+    raw = [f"raw{i}" for i in range(len(model.strides))]
+    gen = torch.Generator().manual_seed(0)
+    clips = torch.rand(batch, t, 3, img_size, img_size, generator=gen)
+    with torch.no_grad():  # inference-mode tensors cannot be traced
+        feats = [f.view(batch, t, *f.shape[1:]) for f in model.extract(clips.flatten(0, 1))]
+    exported = copy.deepcopy(model).to(dtype)
+    sizes = [tuple(f.shape[-2:]) for f in feats]
+    files, errors = {}, {}
+    for part, (inputs, outputs, args) in _parts(clips, feats, levels, raw).items():
+        path = out_dir / f"{name}.{part}.onnx"
+        _export(_part(part, exported, sizes), tuple(a.to(dtype) for a in args), path, inputs, outputs,
+                dynamic_batch, opset)
+        errors[part] = _check(path, _part(part, model, sizes), args, inputs, "float16" if half else "float32")
+        files[part] = path.name
+    manifest = {"format": FORMAT, "version": 1, "model_config": model.cfg.to_dict(),
+                "input_size": [img_size, img_size], "dtype": "float16" if half else "float32",
+                "dynamic_batch": dynamic_batch, "files": files,
+                "inputs": {"clip": "clips", "frame": "frames", "temporal": levels},
+                "feature_shapes": [list(f.shape[2:]) for f in feats], "max_abs_error": errors}
+    path = out_dir / f"{name}.onnx.json"
+    path.write_text(json.dumps(manifest, indent=2))
+    return path

@@ -1,0 +1,104 @@
+"""The streaming engine's onnxruntime backend: the exported frame and temporal parts (`export`).
+
+The ring buffer holds each level's features of the last T frames; per new frame the frame part
+runs once and the temporal part (temporal blocks + head for the newest frame) over the ring, so
+`StreamingDetector` gives the same detections as with the PyTorch model.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..config import ModelConfig, from_dict
+from ..errors import ConfigError, WeightsError
+from ..stream.caches import Ring
+from .onnx import FORMAT
+
+
+def read_manifest(path: str | Path) -> tuple[Path, dict]:
+    """(folder, manifest) of an export: the `.onnx.json` file or the folder holding one."""
+    path = Path(path)
+    if path.is_dir():
+        found = sorted(path.glob("*.onnx.json"))
+        if len(found) != 1:
+            raise WeightsError(f"{path}: expected one *.onnx.json export manifest in the folder, found {len(found)}")
+        path = found[0]
+    if not path.is_file():
+        raise WeightsError(f"{path}: export manifest not found (write one with `transvisdrone export`)")
+    try:
+        manifest = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise WeightsError(f"{path}: not a valid export manifest: {err}") from None
+    if manifest.get("format") != FORMAT:
+        raise WeightsError(f"{path}: not a transvisdrone ONNX export manifest")
+    return path.parent, manifest
+
+
+class OnnxStreamBackend:
+    """Frame part + temporal part of an ONNX export as a `StreamBackend`.
+
+    Args:
+        manifest: The export's `.onnx.json` (or its folder).
+        device: `cpu`, or `cuda` / `cuda:N` for onnxruntime's CUDA provider (where installed).
+        stride: Frame step inside a clip.
+        threads: onnxruntime's intra-op threads; None for its default (one per core).
+
+    The temporal part includes the head, so `mix` returns raw head outputs and `head` passes
+    them on; profiles count the head under "temporal".
+    """
+
+    def __init__(self, manifest: str | Path, device: str = "cpu", stride: int = 1, threads: int | None = None) -> None:
+        try:
+            import onnxruntime as ort
+        except ImportError:
+            raise ConfigError("--backend onnxruntime needs onnxruntime: pip install 'transvisdrone[export]'") from None
+
+        folder, info = read_manifest(manifest)
+        self.cfg = from_dict(ModelConfig, info["model_config"])
+        self.num_frames, self.strides = self.cfg.num_frames, self.cfg.strides
+        self.anchors = torch.tensor(self.cfg.anchors).float().view(len(self.cfg.anchors), -1, 2)
+        self.input_size = tuple(info["input_size"])
+        self.np_dtype = np.float16 if info["dtype"] == "float16" else np.float32
+        self.dynamic_batch = info["dynamic_batch"]
+        self.device, self.dtype = torch.device("cpu"), torch.float32
+        providers = ["CPUExecutionProvider"]
+        if device.startswith("cuda"):
+            if "CUDAExecutionProvider" not in ort.get_available_providers():
+                raise ConfigError("--device cuda with --backend onnxruntime needs onnxruntime-gpu")
+            index = int(device.split(":")[1]) if ":" in device else 0
+            providers.insert(0, ("CUDAExecutionProvider", {"device_id": index}))
+        options = ort.SessionOptions()
+        if threads:
+            options.intra_op_num_threads = threads
+        self.frame = ort.InferenceSession(str(folder / info["files"]["frame"]), options, providers=providers)
+        self.temporal = ort.InferenceSession(str(folder / info["files"]["temporal"]), options, providers=providers)
+        self.level_names = info["inputs"]["temporal"]
+        self.rings = [Ring((self.num_frames - 1) * stride + 1, dim=1) for _ in self.level_names]
+        self.stride = stride
+
+    def _check_batch(self, n: int) -> None:
+        if n > 1 and not self.dynamic_batch:
+            raise ConfigError(f"this ONNX export has batch 1; export with --dynamic-batch to run {n} streams")
+
+    def extract(self, frames: torch.Tensor) -> list[torch.Tensor]:
+        self._check_batch(frames.shape[0])
+        outs = self.frame.run(None, {"frames": frames.numpy().astype(self.np_dtype)})
+        return [torch.from_numpy(o) for o in outs]
+
+    def mix(self, feats: list[torch.Tensor], fresh: torch.Tensor) -> list[torch.Tensor]:
+        for ring, x in zip(self.rings, feats, strict=True):
+            ring.push(x, fresh)
+        feed = {name: np.ascontiguousarray(ring.window(self.stride).numpy())
+                for name, ring in zip(self.level_names, self.rings, strict=True)}
+        return [torch.from_numpy(o).float() for o in self.temporal.run(None, feed)]
+
+    def head(self, feats: list[torch.Tensor]) -> list[torch.Tensor]:
+        return feats
+
+    def reset(self) -> None:
+        for ring in self.rings:
+            ring.clear()

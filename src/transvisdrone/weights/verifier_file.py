@@ -1,0 +1,63 @@
+"""Verifier files: safetensors whose metadata holds `format: transvisdrone-verifier` and the
+`VerifierConfig` as JSON, checked as detector weights are (`safetensors_file`)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import torch
+from safetensors.torch import save_file
+
+from ..config import from_dict
+from ..errors import ConfigError, WeightsError
+from ..models.verifier import ClipVerifier, VerifierConfig
+from .format import atomic_write, state_tensors
+from .safetensors_file import check_shapes, load_tensors, meta_shapes, read_header
+
+FORMAT_NAME = "transvisdrone-verifier"
+
+
+FORMAT_VERSION = "1"
+
+
+#: The verifier shipped beside the default weights (`weights.SHIPPED_WEIGHTS`), trained on their detections.
+SHIPPED_VERIFIER = Path(__file__).parents[1] / "assets" / "transvisdrone-n-t5-svanstrom-verifier.safetensors"
+
+
+
+def save_verifier(model: ClipVerifier, path: str | Path, metadata: dict[str, str] | None = None) -> None:
+    """Write the verifier's tensors (fp32) and config to a safetensors file, atomically."""
+    tensors = state_tensors(model)
+    meta = {"format": FORMAT_NAME, "format_version": FORMAT_VERSION,
+            "verifier_config": json.dumps(model.cfg.to_dict()), **(metadata or {})}
+    atomic_write(path, lambda tmp: save_file(tensors, tmp, metadata=meta))
+
+
+
+def load_verifier(path: str | Path, map_location: str | torch.device = "cpu") -> ClipVerifier:
+    """Rebuild a verifier from a file written by `save_verifier` (eval mode).
+
+    Raises:
+        WeightsError: Missing file, not a verifier file, or tensors that do not match its config.
+    """
+    meta, shapes = read_header(path, "verifier file")
+    if meta.get("format") != FORMAT_NAME:
+        raise WeightsError(f"{path}: a safetensors file, but not a transvisdrone verifier "
+                           f"(format {meta.get('format')!r}; detector weights go to --weights)")
+    try:
+        cfg = from_dict(VerifierConfig, json.loads(meta["verifier_config"]))
+    except (KeyError, json.JSONDecodeError, ConfigError, TypeError) as err:
+        raise WeightsError(f"{path}: invalid verifier_config metadata: {err}") from None
+    check_shapes(path, meta_shapes(lambda: ClipVerifier(cfg)), shapes)
+    model = ClipVerifier(cfg)
+    model.load_state_dict(load_tensors(path, map_location))
+    return model.to(map_location).eval()
+
+
+
+def shipped_verifier() -> Path:
+    """Path of the verifier shipped beside the default weights."""
+    if not SHIPPED_VERIFIER.is_file():
+        raise WeightsError(f"{SHIPPED_VERIFIER}: the shipped verifier is missing from this install; pass a file")
+    return SHIPPED_VERIFIER

@@ -1,0 +1,47 @@
+"""tools/ship_weights.py: the shipped file holds the run's tensors unchanged plus their provenance."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import torch
+from safetensors.torch import load_file
+
+from transvisdrone.config import ModelConfig
+from transvisdrone.models import build_model
+from transvisdrone.weights.format import inference_setup, read_metadata, save_weights
+from transvisdrone.weights.setup import InferenceSetup
+
+SCRIPT = Path(__file__).resolve().parents[2] / "tools" / "ship_weights.py"
+
+
+def load_script():
+    spec = importlib.util.spec_from_file_location("ship_weights", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_shipping_copies_the_tensors_and_adds_trained_on_recipe_and_validation(tmp_path):
+    torch.manual_seed(0)
+    model = build_model(ModelConfig.preset("n", width_multiple=0.125, num_frames=3))
+    run = tmp_path / "run"
+    save_weights(model, run / "best.safetensors", metadata={"img_size": "320"})
+    result = {"every": 60, "scored_frames": 1326, "targets": 483, "ap50": 0.61234, "ap50_coco": 0.6201,
+              "precision": 0.7, "recall": 0.55, "fppi_confusers": 0.123}
+    (tmp_path / "row.json").write_text(json.dumps(result))
+    out = tmp_path / "shipped.safetensors"
+
+    load_script().main([str(run), "--result", str(tmp_path / "row.json"), "--trained-on", "real drones",
+                        "--recipe", "configs/x.yaml", "--out", str(out)])
+
+    shipped, source = load_file(str(out)), load_file(str(run / "best.safetensors"))
+    assert shipped.keys() == source.keys()
+    for key, value in source.items():
+        torch.testing.assert_close(shipped[key], value, atol=0, rtol=0)
+    meta = read_metadata(out)
+    assert meta["trained_on"] == "real drones" and meta["recipe"] == "configs/x.yaml"
+    assert inference_setup(out) == InferenceSetup(320, False, "transvisdrone-n-t5-svanstrom-verifier.safetensors")
+    assert ModelConfig.from_json(meta["model_config"]).num_frames == 3
+    assert "AP50 (11-point) 0.612" in meta["validation"] and "1326 frames" in meta["validation"]
+    assert "0.12 false alarms" in meta["validation"]
