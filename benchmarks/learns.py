@@ -26,7 +26,7 @@ from transvisdrone.engine.trainer import Trainer
 def train_arm(data_yaml: Path, out: Path, frames: int, epochs: int, img: int) -> dict:
     cfg = load_train_config(None, {
         "epochs": epochs, "batch": 8, "workers": 2, "lr0": 0.002, "warmup_min_iters": 20, "nominal_batch": 8,
-        "model": {"scale": "n", "num_frames": frames}, "data": {"num_frames": frames, "img_size": img,
+        "model": {"scale": "n", "num_frames": frames}, "data": {"img_size": img,
                                                                 "eval_every": 2}})
     start = time.time()
     Trainer(cfg, data_yaml, out, DistInfo(0, 1, torch.device("cpu"))).run()

@@ -29,7 +29,7 @@ def run_one(data_yaml: str, out: str, scale: str, img: int, frames: int, batch: 
 
     cfg = load_train_config(None, {"epochs": 1, "batch": batch, "workers": 2, "val_every": 1000,
                                    "model": {"scale": scale, "num_frames": frames},
-                                   "data": {"num_frames": frames, "img_size": img, "epoch_size": clips}})
+                                   "data": {"img_size": img, "epoch_size": clips}})
     Trainer(cfg, data_yaml, out, DistInfo(0, 1, torch.device("cpu"))).run()
     row = next(csv.DictReader((Path(out) / "results.csv").open()))
     return {"scale": scale, "img": img, "T": frames, "batch": batch, "clips": clips,

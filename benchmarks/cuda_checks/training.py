@@ -72,7 +72,7 @@ def train_settings(size: ModelSize, batch: int, steps: int, workers: int, lr: fl
     return {"epochs": 1, "batch": batch, "nominal_batch": batch, "workers": workers, "lr0": lr,
             "warmup_epochs": 0.0, "warmup_min_iters": min(3, steps), "autoanchor": False,
             "model": {"scale": size.scale, "num_frames": size.num_frames, "width_multiple": size.width_multiple},
-            "data": {"num_frames": size.num_frames, "img_size": size.img_size, "epoch_size": steps * batch,
+            "data": {"img_size": size.img_size, "epoch_size": steps * batch,
                      "cache_dir": str(cache), "augment": dataclasses.asdict(AugmentConfig.off())}}
 
 

@@ -10,4 +10,4 @@ lr0: 0.001
 warmup_min_iters: 20
 workers: 2
 model: {scale: n, num_frames: 3}
-data: {num_frames: 3, img_size: 160, epoch_size: 400, eval_every: 3, negative_fraction: 0.1}
+data: {img_size: 160, epoch_size: 400, eval_every: 3, negative_fraction: 0.1}

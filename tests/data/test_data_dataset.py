@@ -17,11 +17,11 @@ from transvisdrone.errors import DataError
 
 
 def _cfg(cache_dir: str, **kw: object) -> DataConfig:
-    return DataConfig(img_size=128, num_frames=3, cache_dir=cache_dir, **kw)
+    return DataConfig(img_size=128, cache_dir=cache_dir, **kw)
 
 
 def test_eval_walk_targets_map_back_to_the_original_boxes(synth_yaml: Path, cache_dir: str) -> None:
-    ds = build_dataset(synth_yaml, "test", _cfg(cache_dir, eval_every=4), train=False)
+    ds = build_dataset(synth_yaml, "test", _cfg(cache_dir, eval_every=4), train=False, num_frames=3)
     assert len(ds) == 6  # frames 0, 4, ..., 20 of the one 24-frame test video
     video = ds.videos[0]
     sample = ds[1]
@@ -39,7 +39,7 @@ def test_eval_walk_targets_map_back_to_the_original_boxes(synth_yaml: Path, cach
 
 
 def test_collate_layout(synth_yaml: Path, cache_dir: str) -> None:
-    ds = build_dataset(synth_yaml, "train", _cfg(cache_dir, max_skip=2), train=True)
+    ds = build_dataset(synth_yaml, "train", _cfg(cache_dir, max_skip=2), train=True, num_frames=3)
     batch = collate_clips([ds[i] for i in range(4)])
     assert batch["clips"].shape == (4, 3, 3, 128, 128) and batch["clips"].dtype == torch.float32
     assert 0.0 <= batch["clips"].min() and batch["clips"].max() <= 1.0
@@ -55,7 +55,7 @@ def test_collate_layout(synth_yaml: Path, cache_dir: str) -> None:
 
 
 def test_samples_do_not_depend_on_the_worker(synth_yaml: Path, cache_dir: str) -> None:
-    ds = build_dataset(synth_yaml, "train", _cfg(cache_dir), train=True)
+    ds = build_dataset(synth_yaml, "train", _cfg(cache_dir), train=True, num_frames=3)
     assert torch.equal(ds[5].clip, ds[5].clip)
     serial = next(iter(build_loader(ds, 4, workers=0, shuffle=False)))
     parallel = next(iter(build_loader(ds, 4, workers=2, shuffle=False)))
@@ -72,7 +72,7 @@ def test_mosaic_and_augment_consistent_across_the_clip(
 ) -> None:
     data = still_scene(tmp_path)
     aug = AugmentConfig(mosaic=1.0, degrees=10, translate=0.1, consistent=consistent)
-    ds = build_dataset(data, "train", _cfg(cache_dir, augment=aug), train=True)
+    ds = build_dataset(data, "train", _cfg(cache_dir, augment=aug), train=True, num_frames=3)
     sample = ds[3]
     same = [torch.equal(sample.clip[0], sample.clip[t]) for t in (1, 2)]
     assert all(same) if consistent else not any(same)
@@ -81,11 +81,11 @@ def test_mosaic_and_augment_consistent_across_the_clip(
 def test_bad_frame_skipped_or_raised(tmp_path: Path, cache_dir: str, still_scene) -> None:
     data = still_scene(tmp_path)
     (tmp_path / "still" / "0002.png").write_bytes(b"broken")
-    strict = build_dataset(data, "train", _cfg(cache_dir, augment=AugmentConfig.off()), train=True)
+    strict = build_dataset(data, "train", _cfg(cache_dir, augment=AugmentConfig.off()), train=True, num_frames=3)
     with pytest.raises(DataError, match=r"0002.png: cannot read image \(frame 2 of still"):
         strict[3]
     lenient = build_dataset(
-        data, "train", _cfg(cache_dir, augment=AugmentConfig.off(), on_error="skip"), train=True
+        data, "train", _cfg(cache_dir, augment=AugmentConfig.off(), on_error="skip"), train=True, num_frames=3
     )
     with pytest.warns(UserWarning, match="skipping clip 3"):
         batch = collate_clips([lenient[i] for i in (0, 3)])
@@ -95,18 +95,18 @@ def test_bad_frame_skipped_or_raised(tmp_path: Path, cache_dir: str, still_scene
 def test_negative_share_samples_negative_videos(pos_neg_yaml: Path, cache_dir: str) -> None:
     videos = load_split(load_dataset_spec(pos_neg_yaml), "train", cache_dir)
     assert (
-        ClipDataset(videos, _cfg(cache_dir), train=True).items[:, 0].tolist() == [1] * 24
+        ClipDataset(videos, _cfg(cache_dir), train=True, num_frames=3).items[:, 0].tolist() == [1] * 24
     )  # reference: boxed only
-    ds = ClipDataset(videos, _cfg(cache_dir, negative_fraction=0.2), train=True)
+    ds = ClipDataset(videos, _cfg(cache_dir, negative_fraction=0.2), train=True, num_frames=3)
     assert len(ds) == 30 and (ds.items[:, 0] == 0).sum() == 6
     negative = ds[int(np.flatnonzero(ds.items[:, 0] == 0)[0])]
     assert negative.video == "neg" and negative.labelled.all()
 
 
 def test_epoch_size_draws_a_fresh_subset_each_epoch(synth_yaml: Path, cache_dir: str) -> None:
-    full = build_dataset(synth_yaml, "train", DataConfig(img_size=64, num_frames=2, cache_dir=cache_dir), True)
-    cfg = DataConfig(img_size=64, num_frames=2, cache_dir=cache_dir, epoch_size=10)
-    small = build_dataset(synth_yaml, "train", cfg, True)
+    full = build_dataset(synth_yaml, "train", DataConfig(img_size=64, cache_dir=cache_dir), True, num_frames=2)
+    cfg = DataConfig(img_size=64, cache_dir=cache_dir, epoch_size=10)
+    small = build_dataset(synth_yaml, "train", cfg, True, num_frames=2)
     assert len(full) > 10 and len(small) == 10
     first = {tuple(r) for r in small.items.tolist()}
     small.set_epoch(1)

@@ -75,9 +75,9 @@ def test_hard_share_of_the_negative_draws() -> None:
 def test_training_draws_the_listed_negatives(pos_neg_yaml: Path, tmp_path: Path, cache_dir: str) -> None:
     videos = load_split(load_dataset_spec(pos_neg_yaml), "train", cache_dir)
     hard = write_hard_negatives(tmp_path / "hard.csv", [HardNegative("neg", f, 0.5) for f in (3, 4)])
-    cfg = DataConfig(img_size=64, num_frames=2, cache_dir=cache_dir, negative_fraction=0.5,
-                     hard_negatives=str(hard), hard_negative_share=1.0)
-    ds = ClipDataset(videos, cfg, train=True)
+    cfg = DataConfig(img_size=64, cache_dir=cache_dir, negative_fraction=0.5, hard_negatives=str(hard),
+                     hard_negative_share=1.0)
+    ds = ClipDataset(videos, cfg, train=True, num_frames=2)
     negatives = ds.items[ds.items[:, 0] == 0, 1]
     assert len(negatives) == 24 and set(negatives.tolist()) == {3, 4}
     assert ds.pools.hard_negative.tolist() == [[0, 3], [0, 4]]
@@ -85,14 +85,13 @@ def test_training_draws_the_listed_negatives(pos_neg_yaml: Path, tmp_path: Path,
 
 def test_lists_that_do_not_fit_the_split_are_refused(pos_neg_yaml: Path, tmp_path: Path, cache_dir: str) -> None:
     videos = load_split(load_dataset_spec(pos_neg_yaml), "train", cache_dir)
-    boxed = int(ClipDataset(videos, DataConfig(img_size=64, num_frames=2, cache_dir=cache_dir), True).items[0, 1])
+    boxed = int(ClipDataset(videos, DataConfig(img_size=64, cache_dir=cache_dir), True, num_frames=2).items[0, 1])
     for rows, message in (([HardNegative("elsewhere", 3, 0.5)], "not in the training split"),
                           ([HardNegative("pos", boxed, 0.5)], "none of its 1 frames is a known drone-free")):
         hard = write_hard_negatives(tmp_path / "hard.csv", rows)
-        cfg = DataConfig(img_size=64, num_frames=2, cache_dir=cache_dir, negative_fraction=0.5,
-                         hard_negatives=str(hard))
+        cfg = DataConfig(img_size=64, cache_dir=cache_dir, negative_fraction=0.5, hard_negatives=str(hard))
         with pytest.raises(DataError, match=message):
-            ClipDataset(videos, cfg, train=True)
+            ClipDataset(videos, cfg, train=True, num_frames=2)
     with pytest.raises(ConfigError, match="needs negative_fraction"):
         DataConfig(hard_negatives=str(hard))
 

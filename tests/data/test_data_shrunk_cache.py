@@ -45,9 +45,9 @@ def test_data_check_can_use_the_training_cache_size(synth_yaml: Path, tmp_path: 
 def test_training_targets_match_the_full_size_cache(synth_yaml: Path, cache_dir: str, mosaic: float) -> None:
     aug = AugmentConfig.off()
     aug.mosaic = mosaic
-    kw = dict(img_size=64, num_frames=3, cache_dir=cache_dir, augment=aug, seed=3)
-    full = build_dataset(synth_yaml, "train", DataConfig(**kw), train=True)
-    small = build_dataset(synth_yaml, "train", DataConfig(cache_max_side=64, **kw), train=True)
+    kw = dict(img_size=64, cache_dir=cache_dir, augment=aug, seed=3)
+    full = build_dataset(synth_yaml, "train", DataConfig(**kw), train=True, num_frames=3)
+    small = build_dataset(synth_yaml, "train", DataConfig(cache_max_side=64, **kw), train=True, num_frames=3)
     compared = 0
     for item in range(6):
         a, b = full[item], small[item]

@@ -155,7 +155,7 @@ def test_defaults_follow_the_reference_recipe_and_are_checked() -> None:
         0.5,
         1.0,
     ) and aug.consistent
-    assert DataConfig().max_skip == 0 and DataConfig().num_frames == 5
+    assert DataConfig().max_skip == 0 and not hasattr(DataConfig(), "num_frames")  # the model's, not the data's
     with pytest.raises(ConfigError, match="augment.flip_lr is a probability"):
         AugmentConfig(flip_lr=1.5)
     with pytest.raises(ConfigError, match="unknown AugmentConfig key"):

@@ -74,9 +74,9 @@ def test_native_windows_show_the_drone_at_its_own_size(tmp_path: Path, still_sce
     data = _large_still(still_scene, tmp_path)
     sizes = {}
     for native in (False, True):
-        cfg = DataConfig(img_size=128, num_frames=3, cache_dir=str(tmp_path / "cache"),
-                         native_windows=native, augment=AugmentConfig.off())
-        sample = build_dataset(data, "train", cfg, train=True)[0]
+        cfg = DataConfig(img_size=128, cache_dir=str(tmp_path / "cache"), native_windows=native,
+                         augment=AugmentConfig.off())
+        sample = build_dataset(data, "train", cfg, train=True, num_frames=3)[0]
         assert sample.clip.shape == (3, 3, 128, 128)
         last = sample.targets[sample.targets[:, 0] == 2]
         sizes[native] = (last[0, 4:] * 128).tolist()
@@ -105,7 +105,7 @@ class _InputSizes(torch.nn.Module):
 
 def test_native_evaluation_runs_each_video_at_its_own_resolution(tmp_path: Path, still_scene) -> None:
     data = _large_still(still_scene, tmp_path)
-    videos = build_dataset(data, "train", DataConfig(img_size=64, num_frames=2, cache_dir=None), train=False).videos
+    videos = build_dataset(data, "train", DataConfig(img_size=64, cache_dir=None), train=False, num_frames=2).videos
     model = build_model(ModelConfig.preset("n", num_frames=2, width_multiple=0.125)).eval()
     for native, expected in ((False, (64, 64)), (True, (192, 256))):
         spy = _InputSizes(model)

@@ -17,7 +17,7 @@ from transvisdrone.weights.format import model_from_weights
 
 TINY = {"model": {"scale": "n", "num_frames": 2, "width_multiple": 0.125}, "workers": 0, "batch": 4,
         "warmup_min_iters": 2, "lr0": 0.003,
-        "data": {"num_frames": 2, "img_size": 64, "cache_dir": None, "augment": {"mosaic": 0.5}}}
+        "data": {"img_size": 64, "cache_dir": None, "augment": {"mosaic": 0.5}}}
 CPU = DistInfo(0, 1, torch.device("cpu"))
 
 
@@ -67,6 +67,9 @@ def test_config_and_data_errors_stop_before_the_first_step(synth_yaml, tmp_path,
     bad.write_text("epochs: 1\nlearning_rate: 0.1\n")
     assert main(["train", "--data", str(synth_yaml), "--config", str(bad), "--out", str(tmp_path / "r")]) == 2
     assert "unknown TrainConfig key(s): learning_rate" in capsys.readouterr().err
+    bad.write_text("epochs: 1\ndata: {num_frames: 3}\n")  # the clip length is the model's alone
+    assert main(["train", "--data", str(synth_yaml), "--config", str(bad), "--out", str(tmp_path / "r")]) == 2
+    assert "data.num_frames is not a setting: the clip length is model.num_frames" in capsys.readouterr().err
     assert main(["train", "--data", str(tmp_path / "missing.yaml"), "--out", str(tmp_path / "r")]) == 2
     assert "missing.yaml" in capsys.readouterr().err
     assert main(["train", "--resume", str(tmp_path / "nothing")]) == 2

@@ -15,7 +15,7 @@ lr0: 0.003
 nominal_batch: 4
 freeze_norm: true
 model: {scale: n, num_frames: 2, width_multiple: 0.125, temporal: {drop_path: 0.0}}
-data: {num_frames: 2, img_size: 64, cache_dir: null}
+data: {img_size: 64, cache_dir: null}
 """
 
 

@@ -10,7 +10,6 @@ workers: 1
 val_every: 1000  # only the final epoch validates (on a sparse grid; the table uses its own)
 model: {scale: n, num_frames: 5, temporal: {temporal_dim: 32}}
 data:
-  num_frames: 5
   img_size: 320
   max_skip: 1
   epoch_size: 600

@@ -20,7 +20,6 @@ autoanchor: false  # keep the anchors of the starting weights
 val_every: 1000  # only the final epoch validates
 model: {scale: n, num_frames: 5, temporal: {temporal_dim: 32}}
 data:
-  num_frames: 5
   img_size: 320
   max_skip: 1
   epoch_size: 600

@@ -16,7 +16,6 @@ workers: 2
 val_every: 1000  # only the final epoch validates
 model: {scale: n, num_frames: 1, temporal: {temporal_dim: 32}}
 data:
-  num_frames: 1
   img_size: 320
   max_skip: 1
   epoch_size: 3000

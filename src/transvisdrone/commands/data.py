@@ -150,10 +150,9 @@ def _show(args: argparse.Namespace) -> int:
         )
     if args.clip:
         cfg = DataConfig(
-            img_size=args.img_size, num_frames=args.num_frames, cache_dir=args.cache_dir, seed=args.seed,
-            cache_max_side=args.cache_max_side,
+            img_size=args.img_size, cache_dir=args.cache_dir, seed=args.seed, cache_max_side=args.cache_max_side,
         )
-        dataset = ClipDataset(videos, cfg, train=not args.no_augment)
+        dataset = ClipDataset(videos, cfg, train=not args.no_augment, num_frames=args.num_frames)
         rng = None if args.no_augment else np.random.default_rng([args.seed, 0, args.frame])
         image = render_clip(dataset.clip_at(videos.index(video), args.frame, rng))
     else:
@@ -173,9 +172,8 @@ def _bench(args: argparse.Namespace) -> int:
     from ..data.dataset import build_dataset, build_loader
     from ..data.inspection import loader_throughput
 
-    cfg = DataConfig(img_size=args.img_size, num_frames=args.num_frames, cache_dir=args.cache_dir,
-                     cache_max_side=args.cache_max_side)
-    dataset = build_dataset(args.data, args.split, cfg, train=not args.eval)
+    cfg = DataConfig(img_size=args.img_size, cache_dir=args.cache_dir, cache_max_side=args.cache_max_side)
+    dataset = build_dataset(args.data, args.split, cfg, train=not args.eval, num_frames=args.num_frames)
     result = loader_throughput(build_loader(dataset, args.batch, args.workers, shuffle=True), args.batches)
     result.update(
         split=args.split,

@@ -40,7 +40,6 @@ def overrides(args: argparse.Namespace) -> dict[str, Any]:
         out.setdefault("model", {})["scale"] = args.model
     if args.frames is not None:
         out.setdefault("model", {})["num_frames"] = args.frames
-        out.setdefault("data", {})["num_frames"] = args.frames
     if args.img is not None:
         out.setdefault("data", {})["img_size"] = args.img
     return out

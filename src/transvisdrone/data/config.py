@@ -100,7 +100,6 @@ class DataConfig:
 
     Attributes:
         img_size: Square network input side, px (a multiple of 32).
-        num_frames: Clip length T; must equal the model's `num_frames`.
         max_skip: Training draws a stride from 1..max_skip+1 per sample (the authors' skip rate).
         eval_every: Evaluation scores every k-th frame (the Dogfight protocol uses 4).
         negative_fraction: Share of training samples whose frame of interest is a frame known to
@@ -128,7 +127,6 @@ class DataConfig:
     """
 
     img_size: int = 640
-    num_frames: int = 5
     max_skip: int = 0
     eval_every: int = 1
     negative_fraction: float = 0.0
@@ -148,8 +146,6 @@ class DataConfig:
             self.augment = from_dict(AugmentConfig, self.augment)
         if self.img_size < 32 or self.img_size % 32:
             raise ConfigError(f"img_size must be a positive multiple of 32, got {self.img_size}")
-        if self.num_frames < 1:
-            raise ConfigError(f"num_frames must be >= 1, got {self.num_frames}")
         if self.max_skip < 0 or self.eval_every < 1:
             raise ConfigError(
                 f"need max_skip >= 0 and eval_every >= 1, got {self.max_skip}, {self.eval_every}"

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, get_worker_info
 
-from ..errors import DataError
+from ..errors import ConfigError, DataError
 from ..ops import xyxy_to_cxcywh
 from .clips import Clip, clip_indices, draw_train_frames, eval_frames, frame_pools, read_clip
 from .config import DataConfig
@@ -111,13 +111,16 @@ class ClipDataset(Dataset):
         videos: The split's videos (from `load_split`).
         cfg: Sampling, size and augmentation settings.
         train: Sample and augment for training; else walk frames for evaluation.
+        num_frames: Clip length T, the model's (`ModelConfig.num_frames`).
         names: Class names (kept for the consumers of the dataset).
     """
 
     def __init__(
-        self, videos: list[Video], cfg: DataConfig, train: bool, names: list[str] | None = None
+        self, videos: list[Video], cfg: DataConfig, train: bool, num_frames: int, names: list[str] | None = None
     ) -> None:
-        self.videos, self.cfg, self.train = videos, cfg, train
+        if num_frames < 1:
+            raise ConfigError(f"num_frames must be >= 1, got {num_frames}")
+        self.videos, self.cfg, self.train, self.num_frames = videos, cfg, train, num_frames
         self.names = names or ["drone"]
         self.epoch = 0
         if train:
@@ -157,7 +160,7 @@ class ClipDataset(Dataset):
     ) -> tuple[Clip, list[int], list[bool]]:
         stride = int(rng.integers(1, self.cfg.max_skip + 2)) if rng is not None else 1
         video = self.videos[v]
-        indices = clip_indices(frame, self.cfg.num_frames, stride)
+        indices = clip_indices(frame, self.num_frames, stride)
         clip = read_clip(video, indices)
         if rng is not None and self.cfg.native_windows:
             clip = native_window(clip, self.cfg.img_size, rng)
@@ -231,16 +234,16 @@ def collate_clips(samples: list[ClipSample | None]) -> dict[str, Any]:
     }
 
 
-def build_dataset(data_yaml: str | Path, split: str, cfg: DataConfig, train: bool) -> ClipDataset:
-    """Open split `split` of a data YAML as a `ClipDataset` (bad videos skipped with one warning
-    when `cfg.on_error == "skip"`)."""
+def build_dataset(data_yaml: str | Path, split: str, cfg: DataConfig, train: bool, num_frames: int) -> ClipDataset:
+    """Open split `split` of a data YAML as a `ClipDataset` of `num_frames`-frame clips (bad videos
+    skipped with one warning when `cfg.on_error == "skip"`)."""
     spec = load_dataset_spec(data_yaml)
     issues = Issues(cfg.on_error)
     videos = load_split(spec, split, cfg.cache_dir, issues, cfg.cache_max_side)
     issues.warn()
     if not videos:
         raise DataError(f"{data_yaml}: split {split!r} has no usable video")
-    return ClipDataset(videos, cfg, train, spec.names)
+    return ClipDataset(videos, cfg, train, num_frames, spec.names)
 
 
 def build_loader(

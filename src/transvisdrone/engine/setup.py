@@ -22,10 +22,10 @@ from .train_config import TrainConfig
 def build_datasets(cfg: TrainConfig, data_yaml: str | Path) -> tuple[ClipDataset, ClipDataset | None]:
     """The train split (augmented) and, when the YAML has one, the val split (letterbox only)."""
     spec = load_dataset_spec(data_yaml)
-    train = build_dataset(data_yaml, "train", cfg.data, train=True)
+    train = build_dataset(data_yaml, "train", cfg.data, train=True, num_frames=cfg.model.num_frames)
     if not spec.splits.get("val"):
         return train, None
-    return train, build_dataset(data_yaml, "val", cfg.data, train=False)
+    return train, build_dataset(data_yaml, "val", cfg.data, train=False, num_frames=cfg.model.num_frames)
 
 
 def initial_model(cfg: TrainConfig, train_set: ClipDataset, log: bool,

@@ -71,6 +71,9 @@ class TrainConfig:
     loss: LossConfig = field(default_factory=LossConfig)
 
     def __post_init__(self) -> None:
+        if isinstance(self.data, dict) and "num_frames" in self.data:
+            raise ConfigError("data.num_frames is not a setting: the clip length is model.num_frames (set it there "
+                              "only, or with --frames)")
         for name, cls in (("model", ModelConfig), ("data", DataConfig), ("loss", LossConfig)):
             if isinstance(getattr(self, name), dict):
                 setattr(self, name, from_dict(cls, getattr(self, name)))
@@ -81,9 +84,6 @@ class TrainConfig:
             raise ConfigError(f"ema_tau must be > 0 optimizer steps, got {self.ema_tau}")
         if self.time_limit_h is not None and self.time_limit_h <= 0:
             raise ConfigError(f"time_limit_h must be > 0 hours or null, got {self.time_limit_h}")
-        if self.data.num_frames != self.model.num_frames:
-            raise ConfigError(f"data.num_frames ({self.data.num_frames}) must equal model.num_frames "
-                              f"({self.model.num_frames}): a clip of another length would be regrouped silently")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
