@@ -191,7 +191,7 @@ def arm_fps(run: Path, augment: bool = False) -> float:
     trained input size or, for a run on native windows, at full size and the frames' own size."""
     weights = run / "best.safetensors"
     native = inference_setup(weights).native_resolution
-    return stream_fps(Detector.from_weights(weights), visible_frames(native),
+    return stream_fps(Detector.from_weights(weights, verifier=False), visible_frames(native),
                       None if native else inference_setup(weights).img_size, augment)
 
 
@@ -223,7 +223,7 @@ def evaluate_arm(run: Path, videos: list, every: int, objects: dict[str, Video],
     (`transvisdrone average-weights`), which has no training of its own, only its input size and
     clip length."""
     weights = run / "best.safetensors"
-    detector = Detector.from_weights(weights)
+    detector = Detector.from_weights(weights, verifier=False)
     earlier = out / f"{run.name}.json"
     if "averaged_from" in read_metadata(weights):
         budget = {**dict.fromkeys(BUDGET_KEYS), "img_size": inference_setup(weights).img_size,

@@ -62,7 +62,7 @@ ROWS = ROOT / "benchmarks/ablation/results"
 def evaluate_split(model: ClipVerifier, weights: Path, every: int, name: str, results: Path,
                    augment: bool = False, rows_dir: Path = ROWS) -> None:
     """Score the val split with the detector alone and with `model`, in one pass over the videos."""
-    detector = Detector.from_weights(weights)
+    detector = Detector.from_weights(weights, verifier=False)
     settings = eval_settings(img_size=inference_setup(weights).img_size, classes=(DRONE,), augment=augment)
     videos = validation_videos(native=True)
     objects = {v.name: v for v in validation_videos(DATA_CONFUSER_CLASSES) if is_confuser(v.name)}
@@ -102,7 +102,7 @@ def measure_fps(model: ClipVerifier, weights: Path, name: str) -> None:
     crops the source frames), without and with the verifier, one after the other; written into the
     verified row beside, not in, its FPS column."""
     frames = visible_frames(native=True)
-    detector = Detector.from_weights(weights)
+    detector = Detector.from_weights(weights, verifier=False)
     alone = stream_fps(detector, frames, inference_setup(weights).img_size)
     checked = stream_fps(detector, frames, inference_setup(weights).img_size, verifier=model)
     row = json.loads((ROWS / f"{name}.json").read_text())

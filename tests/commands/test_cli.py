@@ -89,19 +89,31 @@ def test_errors_exit_2_with_one_line(tmp_path, capsys):
     assert main([]) == 2
 
 
-def test_demo_scores_the_shipped_detector_on_a_generated_clip(tmp_path, capsys):
-    assert main(["demo", "--frames", "8", "--out", str(tmp_path)]) == 0
+def test_demo_scores_the_shipped_detector_on_the_shipped_real_clips(tmp_path, capsys):
+    import cv2
+
+    from transvisdrone.demo import DEMO_CLIPS, demo_sources
+
+    assert all(video.is_file() and labels.is_file() for video, labels in demo_sources())
+    assert main(["demo", "--frames", "12", "--out", str(tmp_path)]) == 0
     captured = capsys.readouterr()
-    assert "frames/s" in captured.out and "AP50" in captured.out
-    assert "8/8" in captured.err and "frame/s" in captured.err  # the progress bar
+    assert "frames/s" in captured.out and "AP50" in captured.out and "all scored clips" in captured.out
+    assert "frame/s" in captured.err  # the progress bar
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["frames"] == 8 and summary["targets"] > 0 and 0.0 <= summary["ap50"] <= 1.0
-    assert (tmp_path / "generated.mp4").stat().st_size > 0
-    assert len((tmp_path / "generated.jsonl").read_text().splitlines()) == 8
-    assert summary["verifier"] is None  # the shipped verifier belongs to the real-video weights
+    assert summary["frames"] == 24 and set(summary["clips"]) == set(DEMO_CLIPS)
+    assert {name: clip["targets"] for name, clip in summary["clips"].items()} == {"IR_DRONE_011": 12,
+                                                                                   "V_DRONE_011": 11}
+    for name, clip in summary["clips"].items():
+        assert clip["frames"] == 12 and 0.0 <= clip["ap50"] <= 1.0
+        assert len((tmp_path / f"{name}.jsonl").read_text().splitlines()) == 12
+        assert (tmp_path / f"{name}.mp4").stat().st_size > 0
+    assert summary["clips"]["IR_DRONE_011"]["ap50"] > 0.5  # the thermal drone is found in its first frames
+    sheet = cv2.imread(str(tmp_path / "contact_sheet.png"))
+    assert sheet is not None and sheet.shape[1] == 4 * 320  # four frames of each clip side by side
+    assert summary["verifier"].endswith("transvisdrone-n-t5-svanstrom-verifier.safetensors")
 
 
-def test_demo_on_a_video_runs_the_real_video_weights_with_the_shipped_verifier(tmp_path, capsys):
+def test_demo_on_a_video_runs_the_shipped_weights_with_their_verifier(tmp_path, capsys):
     import cv2
     import numpy as np
 

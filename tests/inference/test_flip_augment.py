@@ -13,7 +13,7 @@ from transvisdrone.errors import ConfigError
 from transvisdrone.inference.flip_tta import merge_mirrors, mirror_raw
 from transvisdrone.ops import decode_level
 from transvisdrone.stream.engine import StreamingDetector
-from transvisdrone.weights.format import synthetic_demo_weights
+from transvisdrone.weights.format import shipped_weights
 
 
 def assert_same(got, expected, atol=1e-3):
@@ -42,7 +42,7 @@ def mirrored_back(detections, width: int):
 
 
 def test_augmented_detections_are_mirror_equivariant_where_plain_ones_are_not(synth_yaml):
-    detector = Detector.from_weights(synthetic_demo_weights())  # trained: its outputs see the image
+    detector = Detector.from_weights(shipped_weights(), verifier=False)  # trained: its outputs see the image
     video = load_split(load_dataset_spec(synth_yaml), "val")[0]
     images = [video.frame(i) for i in range(8)]
     mirrors = [f[:, ::-1] for f in images]

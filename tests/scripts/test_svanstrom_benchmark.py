@@ -99,7 +99,7 @@ def test_ablation_scores_a_run_at_another_input_size_than_its_own(tmp_path: Path
     run, out = tmp_path / "arm", tmp_path / "results"
     run.mkdir()
     out.mkdir()
-    shutil.copy(ROOT / "src" / "transvisdrone" / "assets" / "transvisdrone-n-t3-synthetic.safetensors",
+    shutil.copy(ROOT / "src" / "transvisdrone" / "assets" / "transvisdrone-n-t5-svanstrom.safetensors",
                 run / "best.safetensors")
     # the run's training log is gone: its budget comes from its earlier row
     (out / "arm.json").write_text(json.dumps({**dict.fromkeys(ablation.BUDGET_KEYS), "img_size": 320}))

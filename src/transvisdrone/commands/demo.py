@@ -1,6 +1,6 @@
-"""`transvisdrone demo`: a shipped detector, streaming over a generated aerial clip (scored against its
-known boxes; the synthetic-domain weights) or over your video (the real-video weights), writing an
-annotated mp4, the detections and a summary."""
+"""`transvisdrone demo`: the shipped detector and its verifier streaming over the two real drone clips
+shipped with the package (or your video), scored against their labels, writing annotated mp4s, the
+detections, a contact sheet and a summary (`transvisdrone.demo`)."""
 
 from __future__ import annotations
 
@@ -15,89 +15,69 @@ from .verifier_args import add_verifier_arguments, verifier_choice
 
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
-    p = subparsers.add_parser(name, help="run the shipped detector on a generated clip (or --source VIDEO)")
-    p.add_argument("--source", help="a video file, frame folder or camera index (default: a generated clip)")
+    p = subparsers.add_parser(name, help="run the shipped detector on two real drone clips (or --source VIDEO)")
+    p.add_argument("--source", help="a video file, frame folder or camera index (default: the shipped thermal and "
+                                    "visible clips)")
+    p.add_argument("--labels", type=Path, help="with --source: its Dogfight/NPS label file, to score against")
     p.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
-    p.add_argument("--weights", help="weights file (default: the shipped real-video weights; on the generated "
-                                     "clip, the shipped synthetic-domain weights)")
+    p.add_argument("--weights", help="weights file (default: the shipped weights)")
     p.add_argument("--img", type=img_size, help="input size (default: the size the weights were trained at; each "
                    "frame's own size for weights trained on native windows)")
     p.add_argument("--conf", type=probability, default=0.25, help="score threshold (default 0.25)")
-    p.add_argument("--frames", type=positive_int, default=90, help="length of the generated clip (default 90)")
-    p.add_argument("--seed", type=int, default=2026, help="seed of the generated clip")
+    p.add_argument("--frames", type=positive_int, help="stop each clip after this many frames (default: all)")
     p.add_argument("--device", type=device, default="cpu", help="cpu, cuda, cuda:N or mps (default cpu)")
     add_verifier_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
-def generated_clip(frames: int, seed: int):
-    """A synthetic aerial clip (easy difficulty, 320x256): (BGR frames, per-frame drone boxes xyxy px)."""
-    from ..data.synthetic import SynthConfig, SyntheticVideo
-
-    video = SyntheticVideo(SynthConfig(videos=1, frames=frames, size=(320, 256), seed=seed, difficulty="easy"), 0)
-    rendered = [video.render(t) for t in range(frames)]
-    return [image for image, _ in rendered], [boxes for _, boxes in rendered]
-
-
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from ..api import Detector, verifier_file
-    from ..metrics.evaluate import FramePredictions, FrameTruth, evaluate
-    from ..stream.sources import open_source
-    from ..stream.video_writer import AnnotatedVideo
-    from ..stream.writers import open_writer
-    from ..weights.format import inference_setup, shipped_weights, synthetic_demo_weights
+    from ..demo import clip_metrics, contact_sheet, demo_sources, run_clip
+    from ..metrics.evaluate import evaluate
+    from ..weights.format import inference_setup, weights_or_shipped
 
-    # The real-video weights do not know the generated clip's rendered drones (out of their domain),
-    # so the generated clip runs the weights trained on such clips.
-    # The real-video weights name their verifier (trained on their detections); the synthetic ones none.
-    weights = args.weights or (synthetic_demo_weights() if args.source is None else shipped_weights())
+    weights = weights_or_shipped(args.weights)
     verifier = verifier_file(weights, inference_setup(weights), verifier_choice(args))
     detector = Detector.from_weights(weights, args.device, verifier or False)
     img = detector.setup.input_size(args.img)
-    truth_boxes = None
     if args.source is None:
-        frames, truth_boxes = generated_clip(args.frames, args.seed)
-        source = open_source(frames)
+        sources: list = demo_sources()
     else:
-        source = open_source(args.source)
+        sources = [(int(args.source) if args.source.isdigit() else args.source, args.labels)]
     out = Path(args.out)
-    name = "generated" if args.source is None else Path(str(args.source)).stem or "source"
-    video = AnnotatedVideo(out / f"{name}.mp4", 30.0, detector.cfg.names)
-    writer = open_writer("jsonl", out, name, detector.cfg.names)
-    bar = tqdm(total=source.num_frames, unit="frame", desc=name, disable=args.no_progress, file=sys.stderr)
-    predictions, start, count = [], time.perf_counter(), 0
-    try:
-        for result in detector.stream(source, img_size=img, conf=args.conf, track=True):
-            video.write(result)
-            writer.write(result)
-            det = result.detections
-            predictions.append(FramePredictions(name, result.index, det.boxes_xyxy, det.scores, det.classes))
-            count += 1
-            bar.update(1)
-    finally:
-        bar.close()
-        video.close()
-        writer.close()
+    bar = tqdm(unit="frame", disable=args.no_progress, file=sys.stderr)
+    start, runs = time.perf_counter(), []
+    with bar:
+        for source, labels in sources:
+            bar.set_description(Path(str(source)).stem)
+            runs.append(run_clip(detector, source, labels, out, img, args.conf, args.frames, lambda: bar.update(1)))
     elapsed = time.perf_counter() - start
-    summary = {"weights": str(weights), "verifier": verifier and str(verifier),
-               "source": args.source or "generated clip", "frames": count,
-               "fps": round(count / max(elapsed, 1e-9), 2), "img_size": img, "conf": args.conf,
-               "detections": sum(len(p.scores) for p in predictions), "video": str(video.path)}
-    if truth_boxes is not None:
-        truths = [FrameTruth(name, i, b, [0] * len(b)) for i, b in enumerate(truth_boxes)]
-        metrics = evaluate(truths, predictions)
-        summary.update({"ap50": metrics.ap50, "precision": metrics.precision, "recall": metrics.recall,
-                        "targets": metrics.targets})
+    count = sum(len(r.predictions) for r in runs)
+    sheet = contact_sheet(runs, out / "contact_sheet.png")
+    clips = {r.name: {"frames": len(r.predictions), "detections": sum(len(p.scores) for p in r.predictions),
+                      "video": str(r.video), **(clip_metrics(r) or {})} for r in runs}
+    summary = {"weights": str(weights), "verifier": verifier and str(verifier), "frames": count,
+               "fps": round(count / max(elapsed, 1e-9), 2), "img_size": img, "conf": args.conf, "clips": clips,
+               "contact_sheet": str(sheet)}
+    scored = [r for r in runs if r.truths]
+    if scored:
+        total = evaluate([t for r in scored for t in r.truths], [p for r in scored for p in r.predictions])
+        summary.update({"ap50": total.ap50, "precision": total.precision, "recall": total.recall,
+                        "targets": total.targets})
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     size = f"{img} px" if img else "each frame's own resolution"
-    checked = f"; verified by {verifier}" if verifier else ""
-    print(f"TransVisDrone-{detector.cfg.scale} T={detector.cfg.num_frames} ({weights}{checked}) streaming at {size} on "
-          f"{detector.device}: {count} frames, {summary['fps']} frames/s, {summary['detections']} detections")
-    if truth_boxes is not None:
-        print(f"scored against the clip's {summary['targets']} known drone boxes (conf >= {args.conf}): AP50 "
-              f"{summary['ap50']:.3f}, precision {summary['precision']:.3f}, recall {summary['recall']:.3f}")
-    print(f"wrote {video.path}, {out / (name + '.jsonl')}, {out / 'summary.json'}")
+    checked = f", verified by {verifier.name}" if verifier else ""
+    print(f"TransVisDrone-{detector.cfg.scale} T={detector.cfg.num_frames} ({weights.name}{checked}) streaming at "
+          f"{size} on {detector.device}: {count} frames, {summary['fps']} frames/s")
+    for name, clip in clips.items():
+        scores = (f": AP50 {clip['ap50']:.3f}, precision {clip['precision']:.3f}, recall {clip['recall']:.3f} on "
+                  f"{clip['targets']} labelled drone boxes") if "ap50" in clip else ""
+        print(f"  {name}: {clip['frames']} frames, {clip['detections']} detections{scores}")
+    if scored:
+        print(f"  all scored clips (conf >= {args.conf}): AP50 {summary['ap50']:.3f}, precision "
+              f"{summary['precision']:.3f}, recall {summary['recall']:.3f}")
+    print(f"wrote {', '.join(str(r.video) for r in runs)}, the detections (.jsonl), {sheet} and {out / 'summary.json'}")
     return 0

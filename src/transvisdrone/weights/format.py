@@ -21,10 +21,8 @@ from .setup import InferenceSetup
 FORMAT_NAME = "transvisdrone-weights"
 FORMAT_VERSION = "1"
 
-#: The weights shipped inside the package (see the README: what they were trained on): the default
-#: detector, trained on real video, and the synthetic-domain weights of the demo's generated clip.
+#: The detector shipped inside the package, trained on real video (see the README: what on).
 SHIPPED_WEIGHTS = Path(__file__).parents[1] / "assets" / "transvisdrone-n-t5-svanstrom.safetensors"
-SYNTHETIC_DEMO_WEIGHTS = Path(__file__).parents[1] / "assets" / "transvisdrone-n-t3-synthetic.safetensors"
 
 
 def _packaged(path: Path) -> Path:
@@ -36,11 +34,6 @@ def _packaged(path: Path) -> Path:
 def shipped_weights() -> Path:
     """Path of the default weights shipped with the package (trained on real drone video)."""
     return _packaged(SHIPPED_WEIGHTS)
-
-
-def synthetic_demo_weights() -> Path:
-    """Path of the shipped weights trained on synthetic clips only, which `demo` runs on its generated clip."""
-    return _packaged(SYNTHETIC_DEMO_WEIGHTS)
 
 
 def weights_or_shipped(path: str | Path | None) -> Path:
