@@ -49,9 +49,9 @@ class Detector:
         >>> results = det.predict(list_of_bgr_frames)   # one `Detections` per frame
 
     Attributes:
-        verifier: A `verifier.ClipVerifier` that rescores every detection from crops of the frames
+        verifier: A `models.verifier.ClipVerifier` that rescores every detection from crops of the frames
             themselves, or None (the detector alone); it sees the last of the model's clip frames.
-        setup: How the weights are meant to be run (`inference_setup.InferenceSetup`): `predict` and
+        setup: How the weights are meant to be run (`weights.setup.InferenceSetup`): `predict` and
             `stream` default to its input size.
     """
 
@@ -141,18 +141,18 @@ class Detector:
                iou: float = 0.45, max_detections: int = 300, track: bool = False,
                cache_layers: bool = False, classes: Sequence[int | str] | None = None,
                augment: bool = False) -> Iterator[FrameResult]:
-        """Detect frame by frame as frames arrive, each on its causal clip (`stream.StreamingDetector`).
+        """Detect frame by frame as frames arrive, each on its causal clip (`stream.engine.StreamingDetector`).
 
         Args:
             source: Video file, frame folder or glob, camera index, stream URL, or BGR frames.
             img_size, conf, iou, max_detections, classes, augment: As for `predict`.
-            track: Link detections into tracks (`track.ByteTracker`); results then carry track ids. Only
+            track: Link detections into tracks (`stream.tracker.ByteTracker`); results then carry track ids. Only
                 detections scored at least `conf` are yielded; lower ones (down to min(0.1, conf)) still
                 continue their tracks.
             cache_layers: Causal models: cache every temporal layer (faster, not the clip model exactly).
 
         Yields:
-            One `stream.FrameResult` per frame, boxes in original-frame pixels.
+            One `stream.engine.FrameResult` per frame, boxes in original-frame pixels.
         """
         from .stream.engine import StreamingDetector, stream_frames
         from .stream.sources import open_source

@@ -6,7 +6,7 @@ with (x, y) the box centre in pixels, and scored by `transvisdrone.airborne.metr
 split's ground truth restricted to the scored images (so FPPI counts only images that were
 run, and flights outside the split do not enter HFAR).
 
-Track ids come from `track.ByteTracker`, one tracker per flight fed the scored frames in order.
+Track ids come from `stream.tracker.ByteTracker`, one tracker per flight fed the scored frames in order.
 Detections the tracker leaves without an id (scores under its low threshold, a tentative
 track's first frame) each get an id of their own, `UNTRACKED_BASE + k`, so every detection is
 kept and none is merged with another into a shared track.

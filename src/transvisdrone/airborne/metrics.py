@@ -3,7 +3,7 @@ computes them (the TransVisDrone paper, §5.2-5.3, reports FPPI and encounter ra
 
 - Detections with score < `min_score` are dropped first, then (with `min_track_len` L > 0)
   those whose frame minus their track's first frame, plus 1, is < L.
-- Matching uses the extended IoU (`airborne_match.extended_iou`): match at IoU >= 0.2, not
+- Matching uses the extended IoU (`airborne.match.extended_iou`): match at IoU >= 0.2, not
   one-to-one. A false positive has IoU < 0.02 with every object of its image, unplanned ones
   (birds) included.
 - FPPI = false positives / images in the ground truth. HFAR = distinct (flight, track_id) pairs

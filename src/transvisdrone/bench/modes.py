@@ -4,7 +4,7 @@ Modes, all on the same synthetic frames at `img_size` x `img_size`, one result p
 
 - `yolov5`: the single-frame model of the same scale (T = 1), the baseline.
 - `naive_sliding`: the clip model on each frame's whole causal clip (the authors' offline inference).
-- `streaming`: the engine, clip-exact (`stream_cache.ExactLevelCache`).
+- `streaming`: the engine, clip-exact (`stream.caches.ExactLevelCache`).
 - `streaming_uncached`: the same with only the features in the ring (as the exported temporal
   part works): what caching the first layer's q/k/v saves.
 - `streaming_causal`: the engine on a causal model, clip-exact.
@@ -12,7 +12,7 @@ Modes, all on the same synthetic frames at `img_size` x `img_size`, one result p
 - `non_overlapping`: the clip model on T new frames at once (the authors' real-time mode): a
   frame's result waits for the rest of its clip.
 - `naive_sliding_kernels`, `non_overlapping_kernels`: the same two with the engine's window
-  attention (`stream_temporal.all_frames_block`) in place of the model's, so that the ratios to
+  attention (`models.newest_frame.all_frames_block`) in place of the model's, so that the ratios to
   streaming show what caching saves apart from the faster kernels.
 - `onnxruntime`: the engine on the exported frame and temporal parts.
 - `streaming_tdim<D>`: the engine on a model whose temporal blocks run at width D.

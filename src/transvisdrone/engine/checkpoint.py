@@ -1,7 +1,7 @@
 """Training checkpoints: written atomically with `torch.save`, read back without `torch.load`.
 
 `last.ckpt` may come from anyone (a shared run folder), so it is read by
-`torch_checkpoint.read_torch_checkpoint`, which rebuilds tensors and plain values only, and its
+`weights.torch_checkpoint.read_torch_checkpoint`, which rebuilds tensors and plain values only, and its
 layout, configs and model tensor shapes are checked before a model is built from it.
 """
 

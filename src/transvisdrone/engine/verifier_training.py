@@ -1,4 +1,4 @@
-"""Training a verifier (`verifier.ClipVerifier`) on a detector's own detections.
+"""Training a verifier (`models.verifier.ClipVerifier`) on a detector's own detections.
 
 `harvest_crops` runs the detector on every `every`-th labelled frame of a split and keeps a crop
 clip of each detection that is clearly a drone (IoU >= 0.5 with a labelled box) or clearly not
@@ -39,7 +39,7 @@ class CropSet:
 
     Attributes:
         crops: Array[N, T, S, S, 3] uint8 BGR.
-        log_sides: Array[N] float32, `verifier.box_log_sides` of each box.
+        log_sides: Array[N] float32, `inference.verify.box_log_sides` of each box.
         labels: Array[N] bool, drone or not.
         scores: Array[N] float32 detector score, -1 for a jittered labelled box.
         video: Array[N] int32 index into `names`.

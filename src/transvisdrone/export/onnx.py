@@ -8,7 +8,7 @@ Files written to the output folder, for a model named NAME:
 - `NAME.temporal.onnx`: temporal blocks + head for the newest frame, per level the features of
   the last T frames Tensor[B, T, C_l, H_l, W_l] (oldest first) -> per level raw
   Tensor[B, A, H_l, W_l, 5 + C].
-- `NAME.onnx.json`: the manifest `stream_onnx.OnnxStreamBackend` reads (model config, input
+- `NAME.onnx.json`: the manifest `export.onnx_backend.OnnxStreamBackend` reads (model config, input
   size, dtype, file and tensor names, the errors measured at export).
 
 The input size is fixed (window padding and the attention masks depend on it); the batch is

@@ -9,7 +9,7 @@ runs these steps, in this order (paper Sec. III):
 
 A frame's features are computed once and reused by every clip it is in. Where only the newest
 frame of a clip is scored, the temporal blocks run their last layer for that frame alone
-(`stream_temporal.newest_frame_block`); `AllFrames` runs the clip model's full pass instead (the
+(`models.newest_frame.newest_frame_block`); `AllFrames` runs the clip model's full pass instead (the
 authors' offline inference, kept for comparisons).
 """
 
@@ -99,7 +99,7 @@ class NewestFrame:
 @dataclass(frozen=True)
 class AllFrames:
     """The clip model's full pass over every frame (`kernels`: with the engine's window attention,
-    `stream_temporal.all_frames_block`, instead of the model's)."""
+    `models.newest_frame.all_frames_block`, instead of the model's)."""
 
     kernels: bool = False
 

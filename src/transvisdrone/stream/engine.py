@@ -3,7 +3,7 @@ features of the last T frames, and the head for the newest frame only (DESIGN.md
 
 Several streams (cameras) are batched: `update` takes one new frame per stream and runs them in
 one forward. The start of a stream repeats its first frame, as `causal_clip` does, so frame f is
-scored on the same clip as in training and evaluation. With a `verifier.ClipVerifier`, each
+scored on the same clip as in training and evaluation. With a `models.verifier.ClipVerifier`, each
 stream's last T frames are kept and every detection is rescored from crops of them.
 """
 
@@ -98,7 +98,7 @@ class StreamingDetector:
         ...     detections = engine(frame)   # `Detections` of this frame, no added latency
 
     Args:
-        backend: `TorchStreamBackend` or `stream_onnx.OnnxStreamBackend`.
+        backend: `TorchStreamBackend` or `export.onnx_backend.OnnxStreamBackend`.
         num_streams: Streams stepped together by `update`.
         img_size: Longer side of the network input in pixels (fixed by exported backends); None
             runs each stream at its frames' own size (weights trained on native windows).
@@ -110,7 +110,7 @@ class StreamingDetector:
         profile: Accumulate seconds per stage in `timings` (synchronising the device).
         augment: Horizontal-flip test-time augmentation (`flip_augment`): the mirror images run as
             streams of their own, at twice the compute. PyTorch backend only.
-        verifier: Rescore every detection from crops of the stream's last frames (`verifier.verify`).
+        verifier: Rescore every detection from crops of the stream's last frames (`inference.verify.verify`).
     """
 
     def __init__(self, backend: StreamBackend, num_streams: int = 1, img_size: int | None = 640, conf: float = 0.25,
@@ -230,13 +230,13 @@ class FrameResult:
 
 def stream_frames(engine: StreamingDetector, source: Iterable[SourceFrame], tracker: ByteTracker | None = None,
                   min_score: float | None = None) -> Iterator[FrameResult]:
-    """Run a single-stream engine over a source of `sources.SourceFrame`s, optionally tracking.
+    """Run a single-stream engine over a source of `stream.sources.SourceFrame`s, optionally tracking.
 
     Args:
         engine: Its `conf` should be the tracker's low threshold when tracking (ByteTrack keeps
             low-score detections that continue a track).
-        source: An opened source (`sources.open_source`), iterated once.
-        tracker: A `track.ByteTracker` or None.
+        source: An opened source (`stream.sources.open_source`), iterated once.
+        tracker: A `stream.tracker.ByteTracker` or None.
         min_score: When tracking, the lowest score yielded; None: the tracker's high threshold (the
             user's `conf`). Detections below it still continue their tracks, unseen.
     """

@@ -21,7 +21,7 @@ FORMAT_NAME = "transvisdrone-verifier"
 FORMAT_VERSION = "1"
 
 
-#: The verifier shipped beside the default weights (`weights.SHIPPED_WEIGHTS`), trained on their detections.
+#: The verifier shipped beside the default weights (`weights.format.SHIPPED_WEIGHTS`), trained on their detections.
 SHIPPED_VERIFIER = Path(__file__).parents[1] / "assets" / "transvisdrone-n-t5-svanstrom-verifier.safetensors"
 
 

@@ -1,6 +1,6 @@
 """Import official YOLOv5 v6.0+/v7.0 checkpoints without the YOLOv5 code and without running pickled code.
 
-The checkpoint is read by `torch_checkpoint.read_torch_checkpoint` (never `torch.load`); the stubbed
+The checkpoint is read by `weights.torch_checkpoint.read_torch_checkpoint` (never `torch.load`); the stubbed
 `DetectionModel` tree is walked for its parameters and buffers, whose YOLOv5 layer indices (`model.17.cv1...`)
 are renamed to this package's module names (`neck.top_down3.cv1...`).
 """
