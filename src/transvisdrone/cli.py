@@ -8,6 +8,7 @@ import importlib
 import sys
 
 from .errors import TransVisDroneError
+from .threads import prefer_passive_wait
 
 #: subcommand name -> module under transvisdrone.commands
 COMMANDS: dict[str, str] = {
@@ -40,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the process exit code (0 ok, 1 failure, 2 bad input)."""
+    prefer_passive_wait()  # before anything imports PyTorch: see transvisdrone.threads
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

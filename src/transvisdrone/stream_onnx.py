@@ -45,7 +45,8 @@ class OnnxStreamBackend:
         manifest: The export's `.onnx.json` (or its folder).
         device: `cpu`, or `cuda` / `cuda:N` for onnxruntime's CUDA provider (where installed).
         stride: Frame step inside a clip.
-        threads: onnxruntime's intra-op threads; None for its default (one per core).
+        threads: onnxruntime's intra-op threads; None for PyTorch's count (`torch.get_num_threads()`,
+            which `threads.apply_threads` and the commands' `--threads` set).
 
     The temporal part includes the head, so `mix` returns raw head outputs and `head` passes
     them on; profiles count the head under "temporal".
@@ -69,8 +70,7 @@ class OnnxStreamBackend:
             index = int(device.split(":")[1]) if ":" in device else 0
             providers.insert(0, ("CUDAExecutionProvider", {"device_id": index}))
         options = ort.SessionOptions()
-        if threads:
-            options.intra_op_num_threads = threads
+        options.intra_op_num_threads = threads or torch.get_num_threads()
         self.frame = ort.InferenceSession(str(folder / info["files"]["frame"]), options, providers=providers)
         self.temporal = ort.InferenceSession(str(folder / info["files"]["temporal"]), options, providers=providers)
         self.level_names = info["inputs"]["temporal"]

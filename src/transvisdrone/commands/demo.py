@@ -9,6 +9,7 @@ import json
 import time
 from pathlib import Path
 
+from .threads_args import add_threads_argument, apply_threads
 from .verifier_args import add_verifier_arguments, verifier_path
 
 
@@ -25,6 +26,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--seed", type=int, default=2026, help="seed of the generated clip")
     p.add_argument("--device", default="cpu")
     add_verifier_arguments(p)
+    add_threads_argument(p, "stream")
     p.set_defaults(func=run)
 
 
@@ -43,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
     from ..outputs import AnnotatedVideo, open_writer
     from ..weights import default_img_size, shipped_weights, synthetic_demo_weights
 
+    apply_threads(args.threads, "stream")
     # The real-video weights do not know the generated clip's rendered drones (out of their domain),
     # so the generated clip runs the weights trained on such clips.
     # The shipped verifier was trained on the real-video weights' detections, so it goes with them only.

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..outputs import FORMATS
+from .threads_args import add_threads_argument, apply_threads
 from .verifier_args import add_verifier_arguments, verifier_path
 
 if TYPE_CHECKING:
@@ -44,6 +45,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     add_verifier_arguments(p)
     p.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_threads_argument(p, "stream")
     p.set_defaults(func=run)
 
 
@@ -87,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
     from ..stream import stream_frames
     from ..track import ByteTracker
 
+    apply_threads(args.threads, "stream")
     tracker = ByteTracker.for_threshold(args.conf) if args.track else None
     engine, names = _engine(args, tracker.low if tracker else args.conf)
     source = open_source(args.source)

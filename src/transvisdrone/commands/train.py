@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from .threads_args import add_threads_argument, apply_threads
+
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(name, help="train a detector on a data YAML")
@@ -25,6 +27,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--out", default="runs/train", help="run folder (default runs/train)")
     p.add_argument("--resume", metavar="RUN", help="continue the run in folder RUN from its last.ckpt, with its "
                    "config and data (only --epochs and --device may be given again)")
+    add_threads_argument(p, "batch")
     p.set_defaults(func=run)
 
 
@@ -50,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     from ..engine.trainer import Trainer
     from ..errors import ConfigError
 
+    apply_threads(args.threads, "batch")
     if not args.resume and not args.data:
         raise ConfigError("--data DATA.yaml is required (or --resume RUN)")
     cfg = None if args.resume else load_train_config(args.config, overrides(args))

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 from ..data.config import default_cache_dir
 from ..errors import ConfigError, DataError
 from ..metrics_frames import FramePredictions, FrameTruth
+from .threads_args import add_threads_argument, apply_threads
 from .verifier_args import add_verifier_arguments, verifier_path
 
 if TYPE_CHECKING:
@@ -46,6 +47,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--predictions", type=Path,
                    help="re-score this predictions.json instead of running a model")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_threads_argument(p, "batch")
     p.set_defaults(func=run)
 
 
@@ -165,6 +167,7 @@ def run(args: argparse.Namespace) -> int:
     from ..metrics_curves import save_curves
     from ..predictions_file import read_predictions_file
 
+    apply_threads(args.threads, "batch")
     if args.predictions is not None:
         contents = read_predictions_file(args.predictions)
         truths, predictions, fps = contents.truths, contents.predictions, contents.fps

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ..data.config import default_cache_dir
 from ..errors import ConfigError
+from .threads_args import add_threads_argument, apply_threads
 
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
@@ -39,6 +40,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
                        help="verifier file (.safetensors)")
     for action in (harvest, train):
         action.add_argument("--no-progress", action="store_true", help="no progress bar")
+        add_threads_argument(action, "batch")
     p.set_defaults(func=run)
 
 
@@ -85,6 +87,7 @@ def _train(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    apply_threads(args.threads, "batch")
     if args.verifier_command == "harvest":
         _harvest(args)
     else:
