@@ -12,6 +12,7 @@ import sys
 from typing import NoReturn
 
 from .errors import TransVisDroneError
+from .threads import prefer_passive_wait
 
 DESCRIPTION = ("Find drones in the video of a flying camera with TransVisDrone, a spatio-temporal transformer "
                "detector: detect and track them in videos, frame folders, cameras and streams; score, train and "
@@ -57,6 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the process exit code (0 ok, 1 failure, 2 bad input)."""
+    prefer_passive_wait()  # before anything imports PyTorch: see transvisdrone.threads
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

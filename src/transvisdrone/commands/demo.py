@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from .options import device, img_size, positive_int, probability
+from .threads_args import add_threads_argument, apply_threads
 from .verifier_args import add_verifier_arguments, verifier_choice
 
 
@@ -28,6 +29,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--device", type=device, default="cpu", help="cpu, cuda, cuda:N or mps (default cpu)")
     add_verifier_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_threads_argument(p, "stream")
     p.set_defaults(func=run)
 
 
@@ -43,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
     verifier = verifier_file(weights, inference_setup(weights), verifier_choice(args))
     detector = Detector.from_weights(weights, args.device, verifier or False)
     img = detector.setup.input_size(args.img)
+    apply_threads(args.threads, "stream")
     if args.source is None:
         sources: list = demo_sources()
     else:

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 from ..stream.writers import FORMATS
 from .options import device, img_size, positive_int, probability
+from .threads_args import add_threads_argument, apply_threads
 from .verifier_args import add_verifier_arguments, verifier_choice
 
 if TYPE_CHECKING:
@@ -51,6 +52,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     add_verifier_arguments(p)
     p.add_argument("--max-frames", type=positive_int, default=None, help="stop after this many frames")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_threads_argument(p, "stream")
     p.set_defaults(func=run)
 
 
@@ -108,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
 
     written = _written_threshold(args)
     tracker = ByteTracker.for_threshold(args.conf, args.track_low_conf) if args.track else None
+    apply_threads(args.threads, "stream")
     engine, names = _engine(args, tracker.low if tracker else args.conf)
     source = open_source(args.source)
     out = Path(args.out)

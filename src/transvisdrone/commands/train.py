@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from .options import img_size, non_negative_int, positive_float, positive_int, train_device
+from .threads_args import add_threads_argument, apply_threads
 
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
@@ -27,6 +28,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--out", default="runs/train", help="run folder (default runs/train)")
     p.add_argument("--resume", metavar="RUN", help="continue the run in folder RUN from its last.ckpt, with its "
                    "config and data (only --epochs and --device may be given again)")
+    add_threads_argument(p, "batch")
     p.set_defaults(func=run)
 
 
@@ -51,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     from ..engine.trainer import Trainer
     from ..errors import ConfigError
 
+    apply_threads(args.threads, "batch")
     if not args.resume and not args.data:
         raise ConfigError("--data DATA.yaml is required (or --resume RUN)")
     cfg = None if args.resume else load_train_config(args.config, overrides(args))
