@@ -3,7 +3,13 @@ tiny model that detects something."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import os
+
+# As the command line does (transvisdrone.threads): idle OpenMP threads sleep rather than spin, so the
+# suite slows in proportion when other work shares the cores instead of stalling. Set before torch loads.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+from collections.abc import Callable  # noqa: E402
 from pathlib import Path
 
 import cv2
