@@ -17,8 +17,8 @@ Cells are interleaved over `--repeats` rounds; the best and the median frames/s 
 with the loaded / idle ratio of each policy (1.0 = unaffected; 0.5 = half the frame rate) and the
 cores that other work on the machine kept busy meanwhile.
 
-Usage: python benchmarks/contention.py [--frames 150] [--cap 6] [--repeats 3] (about 15 minutes on 2 cores;
---repeats 1 takes 5)
+Usage: python benchmarks/contention.py [--frames 150] [--cap 6] [--repeats 3] (about 20 minutes on 2 cores;
+--repeats 1 takes about 7)
 """
 
 from __future__ import annotations

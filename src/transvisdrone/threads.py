@@ -3,13 +3,14 @@
 PyTorch's CPU kernels run on an OpenMP team of one thread per core, and by default a team thread
 that has finished its share spins, holding its core, while it waits for the others. When other
 work shares the cores, the scheduler parks a team thread behind that work while its teammates
-spin, and the frame rate collapses far beyond the share of the cores lost (on 2 cores, many times
-slower with one core taken: `benchmarks/contention.md`). So:
+spin, and the frame rate collapses far beyond the share of the cores lost (on 2 cores, streaming
+ran 4 times slower with one core taken and 20 times beside another PyTorch job:
+`benchmarks/contention.md`). So:
 
 - **stream** (one frame at a time: `detect`, `demo`): half the usable cores, at most 4 (1 thread
   on 2 cores, 2 on 4, 4 on 8 or 16). One frame's kernels are small and gain little from more
-  threads (on 2 idle cores a second thread added a few per cent), and the cores left free absorb
-  other work before it can stall the team.
+  threads (on 2 idle cores a second thread added 10-30 %), and the cores left free absorb other
+  work before it can stall the team.
 - **batch** (batches of frames: `val`, `verifier harvest`; training: `train`, `verifier train`):
   PyTorch's own default, one thread per physical core (2 on 2 cores, 16 on 16), since large
   batched kernels do use them.
