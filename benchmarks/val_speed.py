@@ -76,7 +76,8 @@ def main(argv: list[str] | None = None) -> None:
             subprocess.run(["git", "worktree", "remove", "--force", str(tmp / "before")], cwd=ROOT, check=False)
     seconds = {side: [r["seconds"] for r in rs] for side, rs in runs.items()}
     median = {side: statistics.median(s) for side, s in seconds.items()}
-    report = {"before": args.before, "data": str(args.data), "split": args.split, "videos_per_kind": args.videos,
+    data_name = args.data.resolve().relative_to(ROOT) if args.data.resolve().is_relative_to(ROOT) else args.data
+    report = {"before": args.before, "data": str(data_name), "split": args.split, "videos_per_kind": args.videos,
               "every": args.every, "threads": 1, "seconds": seconds, "median_seconds": median,
               "speedup": round(median["before"] / median["after"], 3),
               "metrics": {side: {k: rs[0][k] for k in METRICS} for side, rs in runs.items()}}

@@ -10,6 +10,7 @@ as an annotated mp4, its detections (jsonl) and a contact sheet of frames with t
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import islice
 from pathlib import Path
@@ -22,6 +23,7 @@ from .data.formats.dogfight import read_dogfight
 from .metrics.evaluate import evaluate
 from .metrics.frames import FramePredictions, FrameTruth
 from .stream.engine import FrameResult
+from .stream.sources import FrameSource
 from .stream.video_writer import AnnotatedVideo, draw_detections
 from .stream.writers import open_writer
 
@@ -57,15 +59,15 @@ def _draw_truth(image: np.ndarray, boxes_xyxy: np.ndarray) -> np.ndarray:
     return image
 
 
-def run_clip(detector: Detector, source: str | int | Path, labels: Path | None, out: Path, img_size: int | None,
-             conf: float, max_frames: int | None = None, on_frame=None) -> ClipRun:
+def run_clip(detector: Detector, source: str | int | Path | FrameSource, name: str, labels: Path | None, out: Path,
+             img_size: int | None, conf: float, max_frames: int | None = None,
+             on_frame: Callable[[], None] | None = None) -> ClipRun:
     """Stream `source` through `detector` with tracking, writing `<out>/<name>.mp4` and `.jsonl`.
 
     Args:
         labels: The clip's Dogfight/NPS label file, to score against and draw (None: no scoring).
         max_frames: Stop after this many frames. on_frame: Called after each frame (progress).
     """
-    name = Path(str(source)).stem or "source"
     truth = read_dogfight(labels) if labels is not None else None
     video = AnnotatedVideo(out / f"{name}.mp4", 30.0, detector.cfg.names)
     writer = open_writer("jsonl", out, name, detector.cfg.names)

@@ -39,6 +39,7 @@ def run(args: argparse.Namespace) -> int:
     from ..api import Detector, verifier_file
     from ..demo import clip_metrics, contact_sheet, demo_sources, run_clip
     from ..metrics.evaluate import evaluate
+    from ..stream.sources import open_source
     from ..weights.format import inference_setup, weights_or_shipped
 
     weights = weights_or_shipped(args.weights)
@@ -50,13 +51,17 @@ def run(args: argparse.Namespace) -> int:
         sources: list = demo_sources()
     else:
         sources = [(int(args.source) if args.source.isdigit() else args.source, args.labels)]
+    opened = [(open_source(source), Path(str(source)).stem or "source", labels) for source, labels in sources]
+    counts = [min(s.num_frames, args.frames or s.num_frames) for s, _, _ in opened if s.num_frames is not None]
     out = Path(args.out)
-    bar = tqdm(unit="frame", disable=args.no_progress, file=sys.stderr)
+    bar = tqdm(total=sum(counts) if len(counts) == len(opened) else None, unit="frame", disable=args.no_progress,
+               file=sys.stderr)
     start, runs = time.perf_counter(), []
     with bar:
-        for source, labels in sources:
-            bar.set_description(Path(str(source)).stem)
-            runs.append(run_clip(detector, source, labels, out, img, args.conf, args.frames, lambda: bar.update(1)))
+        for source, name, labels in opened:
+            bar.set_description(name)
+            runs.append(run_clip(detector, source, name, labels, out, img, args.conf, args.frames,
+                                 lambda: bar.update(1)))
     elapsed = time.perf_counter() - start
     count = sum(len(r.predictions) for r in runs)
     sheet = contact_sheet(runs, out / "contact_sheet.png")
