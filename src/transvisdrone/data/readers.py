@@ -35,6 +35,11 @@ class FrameReader(Protocol):
     def frame_size(self) -> tuple[int, int]: ...
 
     @property
+    def stored_size(self) -> tuple[int, int]:
+        """(height, width) of the frames `frame()` returns: `frame_size`, or smaller from a shrunk cache."""
+        ...
+
+    @property
     def fps(self) -> float: ...
 
     def frame(self, index: int) -> np.ndarray: ...
@@ -190,6 +195,11 @@ class ImageSequenceReader:
         if self._size is None:
             self._size = self.frame(0).shape[:2]
         return self._size
+
+    @property
+    def stored_size(self) -> tuple[int, int]:
+        """Images are read at their own size."""
+        return self.frame_size
 
     @property
     def fps(self) -> float:

@@ -77,7 +77,7 @@ def _read(video: Video, index: int) -> np.ndarray:
     """Frame `index` of `video`, checked against the size its reader declares (the letterbox
     resizes it, so a frame from a shrunk cache works as well as the source frame)."""
     frame = video.frame(index)
-    expected = tuple(getattr(video.reader, "stored_size", video.frame_size))
+    expected = tuple(video.reader.stored_size)
     if frame.shape[:2] != expected:
         raise DataError(f"video {video.name!r} frame {index}: size {frame.shape[:2]},"
                         f" expected {expected}")

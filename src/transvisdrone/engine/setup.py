@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 from pathlib import Path
+from typing import Any
 
 import torch
 from torch.utils.data import DataLoader, DistributedSampler
@@ -62,7 +63,13 @@ def initial_state(path: str, num_frames: int) -> dict[str, torch.Tensor]:
 class ResumableSampler(DistributedSampler):
     """A DistributedSampler that can skip the first `skip_samples` of an epoch (resuming inside it)."""
 
-    skip_samples = 0
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.skip_samples = 0
+
+    def skip(self, samples: int) -> None:
+        """Leave out the first `samples` of the next epochs' orders (0: none)."""
+        self.skip_samples = samples
 
     def __iter__(self):
         return itertools.islice(super().__iter__(), self.skip_samples, None)

@@ -196,7 +196,7 @@ class Trainer:
         if self.cfg.freeze_norm:
             freeze_norm_layers(self.model)
         self.loader.sampler.set_epoch(epoch)
-        self.loader.sampler.skip_samples = first_batch * self.cfg.batch
+        self.loader.sampler.skip(first_batch * self.cfg.batch)
         self.train_set.set_epoch(epoch)
         batches = iter(self.loader)  # draws the loader's base seed from the global RNG
         if self.pending_rng is not None:
