@@ -140,7 +140,7 @@ class Detector:
     def stream(self, source: str | int | Path | Iterable[np.ndarray], img_size: int | None = None, conf: float = 0.25,
                iou: float = 0.45, max_detections: int = 300, track: bool = False,
                cache_layers: bool = False, classes: Sequence[int | str] | None = None,
-               augment: bool = False) -> Iterator[FrameResult]:
+               augment: bool = False, track_low_conf: float | None = None) -> Iterator[FrameResult]:
         """Detect frame by frame as frames arrive, each on its causal clip (`stream.engine.StreamingDetector`).
 
         Args:
@@ -150,6 +150,8 @@ class Detector:
                 detections scored at least `conf` are yielded; lower ones (down to min(0.1, conf)) still
                 continue their tracks.
             cache_layers: Causal models: cache every temporal layer (faster, not the clip model exactly).
+            track_low_conf: With `track`, also yield the low-score continuations of tracks scored at
+                least this (at most `conf`); None yields only detections scored at least `conf`.
 
         Yields:
             One `stream.engine.FrameResult` per frame, boxes in original-frame pixels.
@@ -158,11 +160,11 @@ class Detector:
         from .stream.sources import open_source
         from .stream.tracker import ByteTracker
 
-        tracker = ByteTracker.for_threshold(conf) if track else None
+        tracker = ByteTracker.for_threshold(conf, track_low_conf) if track else None
         engine = StreamingDetector.from_model(self.model, cache_layers=cache_layers,
                                               img_size=self.setup.input_size(img_size),
                                               conf=tracker.low if tracker else conf, iou=iou,
                                               max_detections=max_detections, classes=self.cfg.class_indices(classes),
                                               augment=augment, verifier=self.verifier)
         with open_source(source) as frames:
-            yield from stream_frames(engine, frames, tracker)
+            yield from stream_frames(engine, frames, tracker, track_low_conf)

@@ -14,7 +14,10 @@ from .threads_args import add_threads_argument, apply_threads
 from .verifier_args import add_verifier_arguments, verifier_choice
 
 if TYPE_CHECKING:
-    from ..stream.engine import StreamingDetector
+    from collections.abc import Iterator
+
+    from ..stream.engine import FrameResult
+    from ..stream.sources import FrameSource
 
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
@@ -56,32 +59,33 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.set_defaults(func=run)
 
 
-def _engine(args: argparse.Namespace, conf: float) -> tuple[StreamingDetector, list[str]]:
-    from ..stream.engine import StreamingDetector, TorchStreamBackend
-
-    if args.backend == "onnxruntime":
-        from ..errors import ConfigError
-        from ..export.onnx_backend import OnnxStreamBackend
-
-        if args.weights is None:
-            raise ConfigError("--backend onnxruntime needs --weights: an export's .onnx.json or its folder")
-        if args.augment:
-            raise ConfigError("--augment runs on --backend torch only")
-        from ..weights.verifier_file import load_verifier
-
-        backend = OnnxStreamBackend(args.weights, args.device)
-        cfg, img = backend.cfg, args.img or 640  # an export's fixed input size overrides it
-        choice = verifier_choice(args)
-        verifier = load_verifier(choice, args.device) if isinstance(choice, Path) else None
-    else:
+def _results(args: argparse.Namespace, source: FrameSource) -> tuple[Iterator[FrameResult], list[str]]:
+    """The stream of results of `source` and the class names: `Detector.stream` on the PyTorch backend,
+    the engine on an onnxruntime export."""
+    if args.backend == "torch":
         from ..api import Detector
 
         detector = Detector.from_weights(args.weights, args.device, verifier_choice(args))
-        backend, cfg = TorchStreamBackend(detector.model, cache_layers=args.cache_layers), detector.cfg
-        img, verifier = detector.setup.input_size(args.img), detector.verifier
-    engine = StreamingDetector(backend, img_size=img, conf=conf, iou=args.iou, classes=cfg.class_indices(args.classes),
-                               augment=args.augment, verifier=verifier)
-    return engine, cfg.names
+        return detector.stream(source, args.img, args.conf, args.iou, track=args.track, cache_layers=args.cache_layers,
+                               classes=args.classes, augment=args.augment,
+                               track_low_conf=args.track_low_conf), detector.cfg.names
+    from ..errors import ConfigError
+    from ..export.onnx_backend import OnnxStreamBackend
+    from ..stream.engine import StreamingDetector, stream_frames
+    from ..stream.tracker import ByteTracker
+    from ..weights.verifier_file import load_verifier
+
+    if args.weights is None:
+        raise ConfigError("--backend onnxruntime needs --weights: an export's .onnx.json or its folder")
+    if args.augment:
+        raise ConfigError("--augment runs on --backend torch only")
+    backend = OnnxStreamBackend(args.weights, args.device)
+    choice = verifier_choice(args)
+    verifier = load_verifier(choice, args.device) if isinstance(choice, Path) else None
+    tracker = ByteTracker.for_threshold(args.conf, args.track_low_conf) if args.track else None
+    engine = StreamingDetector(backend, img_size=args.img or 640, conf=tracker.low if tracker else args.conf,
+                               iou=args.iou, classes=backend.cfg.class_indices(args.classes), verifier=verifier)
+    return stream_frames(engine, source, tracker, args.track_low_conf), backend.cfg.names
 
 
 def _written_threshold(args: argparse.Namespace) -> float:
@@ -102,17 +106,14 @@ def run(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from ..stream.engine import stream_frames
     from ..stream.sources import open_source
-    from ..stream.tracker import ByteTracker
     from ..stream.video_writer import AnnotatedVideo
     from ..stream.writers import open_writer
 
     written = _written_threshold(args)
-    tracker = ByteTracker.for_threshold(args.conf, args.track_low_conf) if args.track else None
     apply_threads(args.threads, "stream")
-    engine, names = _engine(args, tracker.low if tracker else args.conf)
     source = open_source(args.source)
+    results, names = _results(args, source)
     out = Path(args.out)
     writer = open_writer(args.format, out, source.name, names)
     video = AnnotatedVideo(out / f"{source.name}.mp4", source.fps, names) if args.save_video else None
@@ -120,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     bar = tqdm(total=total, unit="frame", desc=source.name, disable=args.no_progress, file=sys.stderr)
     count, start, interrupted = 0, time.perf_counter(), False
     try:
-        for result in islice(stream_frames(engine, source, tracker, written), args.max_frames):
+        for result in islice(results, args.max_frames):
             writer.write(result)
             if video is not None:
                 video.write(result)
