@@ -14,7 +14,7 @@ from .threads_args import add_threads_argument, apply_threads
 from .verifier_args import add_verifier_arguments, verifier_choice
 
 if TYPE_CHECKING:
-    from collections.abc import Iterator
+    from collections.abc import Callable, Iterator
 
     from ..stream.engine import FrameResult
     from ..stream.sources import FrameSource
@@ -59,16 +59,21 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.set_defaults(func=run)
 
 
-def _results(args: argparse.Namespace, source: FrameSource) -> tuple[Iterator[FrameResult], list[str]]:
-    """The stream of results of `source` and the class names: `Detector.stream` on the PyTorch backend,
-    the engine on an onnxruntime export."""
+def _prepare(args: argparse.Namespace) -> tuple[Callable[[FrameSource], Iterator[FrameResult]], list[str]]:
+    """Load the model and check the backend before any frame is read: (a function that streams a
+    source's results, the class names). `Detector.stream` on the PyTorch backend, the engine on an
+    onnxruntime export."""
     if args.backend == "torch":
         from ..api import Detector
 
         detector = Detector.from_weights(args.weights, args.device, verifier_choice(args))
-        return detector.stream(source, args.img, args.conf, args.iou, track=args.track, cache_layers=args.cache_layers,
-                               classes=args.classes, augment=args.augment,
-                               track_low_conf=args.track_low_conf), detector.cfg.names
+
+        def results(source: FrameSource) -> Iterator[FrameResult]:
+            return detector.stream(source, args.img, args.conf, args.iou, track=args.track,
+                                   cache_layers=args.cache_layers, classes=args.classes, augment=args.augment,
+                                   track_low_conf=args.track_low_conf)
+
+        return results, detector.cfg.names
     from ..errors import ConfigError
     from ..export.onnx_backend import OnnxStreamBackend
     from ..stream.engine import StreamingDetector, stream_frames
@@ -85,7 +90,7 @@ def _results(args: argparse.Namespace, source: FrameSource) -> tuple[Iterator[Fr
     tracker = ByteTracker.for_threshold(args.conf, args.track_low_conf) if args.track else None
     engine = StreamingDetector(backend, img_size=args.img or 640, conf=tracker.low if tracker else args.conf,
                                iou=args.iou, classes=backend.cfg.class_indices(args.classes), verifier=verifier)
-    return stream_frames(engine, source, tracker, args.track_low_conf), backend.cfg.names
+    return (lambda source: stream_frames(engine, source, tracker, args.track_low_conf)), backend.cfg.names
 
 
 def _written_threshold(args: argparse.Namespace) -> float:
@@ -112,8 +117,9 @@ def run(args: argparse.Namespace) -> int:
 
     written = _written_threshold(args)
     apply_threads(args.threads, "stream")
+    stream, names = _prepare(args)
     source = open_source(args.source)
-    results, names = _results(args, source)
+    results = stream(source)
     out = Path(args.out)
     writer = open_writer(args.format, out, source.name, names)
     video = AnnotatedVideo(out / f"{source.name}.mp4", source.fps, names) if args.save_video else None
