@@ -113,7 +113,7 @@ class Detector:
                 max_detections: kept per frame.
             batch_size: Frames per backbone batch and clips per temporal batch.
             classes: Report only these classes, by name (`["drone"]`) or index (None: all).
-            augment: Horizontal-flip test-time augmentation (`flip_augment`; twice the compute).
+            augment: Horizontal-flip test-time augmentation (`inference.flip_tta`; twice the compute).
 
         Returns:
             One `Detections` per frame, boxes in original-frame pixels.

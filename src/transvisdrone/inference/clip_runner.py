@@ -43,7 +43,7 @@ class InferenceSettings:
         max_detections: Detections kept per frame.
         batch_size: Frames per backbone batch and clips per temporal batch.
         classes: Report only these class indices (None: all).
-        augment: Horizontal-flip test-time augmentation (`flip_augment`; twice the compute).
+        augment: Horizontal-flip test-time augmentation (`inference.flip_tta`; twice the compute).
     """
 
     img_size: int | None = 640

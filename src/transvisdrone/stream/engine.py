@@ -108,7 +108,7 @@ class StreamingDetector:
         square: Letterbox to img_size x img_size; default only for several streams (they are
             batched, so their inputs must agree) and for fixed-size backends.
         profile: Accumulate seconds per stage in `timings` (synchronising the device).
-        augment: Horizontal-flip test-time augmentation (`flip_augment`): the mirror images run as
+        augment: Horizontal-flip test-time augmentation (`inference.flip_tta`): the mirror images run as
             streams of their own, at twice the compute. PyTorch backend only.
         verifier: Rescore every detection from crops of the stream's last frames (`inference.verify.verify`).
     """

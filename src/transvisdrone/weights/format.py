@@ -43,11 +43,14 @@ def weights_or_shipped(path: str | Path | None) -> Path:
 
 def inference_setup(path: str | Path) -> InferenceSetup:
     """The `InferenceSetup` a weights file carries: its input size, native-resolution flag and verifier."""
+    return _setup_of(path, read_metadata(path))
+
+
+def _setup_of(path: str | Path, meta: dict[str, str]) -> InferenceSetup:
     try:
-        return InferenceSetup.from_metadata(read_metadata(path))
+        return InferenceSetup.from_metadata(meta)
     except WeightsError as err:
-        message = str(err)
-        raise WeightsError(message if message.startswith(str(path)) else f"{path}: {message}") from None
+        raise WeightsError(f"{path}: {err}") from None
 
 
 def atomic_write(path: str | Path, write: Callable[[str], None]) -> None:
@@ -99,7 +102,7 @@ def load_weights(path: str | Path, map_location: str | torch.device = "cpu") -> 
     The config is validated and its tensor shapes compared with the file's before any tensor is read.
     """
     meta, shapes = _read_weights_header(path)
-    inference_setup(path)
+    _setup_of(path, meta)
     try:
         cfg = ModelConfig.from_json(meta["model_config"])
     except (ConfigError, json.JSONDecodeError, TypeError, ValueError) as err:
