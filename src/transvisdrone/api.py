@@ -13,32 +13,17 @@ import torch
 from .config import ModelConfig
 from .data.clips import clip_indices
 from .data.letterbox import letterbox_params
-from .errors import ConfigError, WeightsError
+from .errors import ConfigError
 from .inference.clip_runner import ClipRunner, InferenceSettings
 from .inference.postprocess import Detections
 from .models import TransVisDrone, build_model
 from .models.verifier import ClipVerifier
 from .weights.format import inference_setup, model_from_weights, save_weights, shipped_weights
 from .weights.setup import InferenceSetup
-from .weights.verifier_file import load_verifier
+from .weights.verifier_file import chosen_verifier, load_verifier
 
 if TYPE_CHECKING:
     from .stream.engine import FrameResult
-
-
-def verifier_file(weights: Path, setup: InferenceSetup, verifier: str | Path | bool | None) -> Path | None:
-    """The verifier file `Detector.from_weights(weights, verifier=verifier)` loads, or None."""
-    if verifier is None or verifier is False:
-        return None
-    if verifier is not True:
-        return Path(verifier)
-    if setup.verifier is None:
-        return None
-    named = weights.parent / setup.verifier
-    if not named.is_file():
-        raise WeightsError(f"{weights}: the verifier these weights name, {named}, is missing; pass "
-                           f"verifier=False (--no-verifier) to run the detector alone")
-    return named
 
 
 class Detector:
@@ -84,7 +69,7 @@ class Detector:
         """
         path = Path(path) if path is not None else shipped_weights()
         setup = inference_setup(path)
-        chosen = verifier_file(path, setup, verifier)
+        chosen = chosen_verifier(path, setup, verifier)
         checker = load_verifier(chosen) if chosen else None  # the smaller file first: a bad one fails at once
         return cls(model_from_weights(path), device, checker, setup)
 

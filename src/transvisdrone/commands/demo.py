@@ -36,14 +36,15 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from ..api import Detector, verifier_file
+    from ..api import Detector
     from ..demo import clip_metrics, contact_sheet, demo_sources, run_clip
     from ..metrics.evaluate import evaluate
     from ..stream.sources import open_source
     from ..weights.format import inference_setup, weights_or_shipped
+    from ..weights.verifier_file import chosen_verifier
 
     weights = weights_or_shipped(args.weights)
-    verifier = verifier_file(weights, inference_setup(weights), verifier_choice(args))
+    verifier = chosen_verifier(weights, inference_setup(weights), verifier_choice(args))
     detector = Detector.from_weights(weights, args.device, verifier or False)
     img = detector.setup.input_size(args.img)
     apply_threads(args.threads, "stream")

@@ -55,12 +55,13 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
 def _evaluate(args: argparse.Namespace
               ) -> tuple[list[FrameTruth], list[FramePredictions], dict[str, float], dict[str, object]]:
     """Run the model over the split: (truths, predictions, fps per video, timing dict)."""
-    from ..api import Detector, verifier_file
+    from ..api import Detector
     from ..data.dataset_yaml import load_dataset_spec
     from ..data.sources import load_split
     from ..engine.evaluation import eval_settings, evaluate_videos
     from ..metrics.predictions_file import write_predictions_file
     from ..weights.format import inference_setup, weights_or_shipped
+    from ..weights.verifier_file import chosen_verifier
 
     if args.data is None:
         raise ConfigError("val needs --data (or --predictions FILE to re-score)")
@@ -68,7 +69,7 @@ def _evaluate(args: argparse.Namespace
     spec = load_dataset_spec(args.data)
     if args.split not in spec.splits:
         raise ConfigError(f"{args.data}: no split {args.split!r}; it has {', '.join(spec.splits) or 'none'}")
-    verifier = verifier_file(args.weights, inference_setup(args.weights), verifier_choice(args))
+    verifier = chosen_verifier(args.weights, inference_setup(args.weights), verifier_choice(args))
     detector = Detector.from_weights(args.weights, args.device, verifier or False)
     args.img = detector.setup.input_size(args.img)
     videos = load_split(spec, args.split, args.cache_dir, cache_max_side=args.cache_max_side)

@@ -14,6 +14,7 @@ from ..errors import ConfigError, WeightsError
 from ..models.verifier import ClipVerifier, VerifierConfig
 from .format import atomic_write, state_tensors
 from .safetensors_file import check_shapes, load_tensors, meta_shapes, read_header
+from .setup import InferenceSetup
 
 FORMAT_NAME = "transvisdrone-verifier"
 
@@ -61,3 +62,20 @@ def shipped_verifier() -> Path:
     if not SHIPPED_VERIFIER.is_file():
         raise WeightsError(f"{SHIPPED_VERIFIER}: the shipped verifier is missing from this install; pass a file")
     return SHIPPED_VERIFIER
+
+
+def chosen_verifier(weights: Path, setup: InferenceSetup, verifier: str | Path | bool | None) -> Path | None:
+    """The verifier file `Detector.from_weights(weights, verifier=verifier)` loads, or None: `verifier`
+    itself when it is a path, the one `setup` names beside `weights` when it is True (an error if that
+    file is missing), none when it is False or None."""
+    if verifier is None or verifier is False:
+        return None
+    if verifier is not True:
+        return Path(verifier)
+    if setup.verifier is None:
+        return None
+    named = weights.parent / setup.verifier
+    if not named.is_file():
+        raise WeightsError(f"{weights}: the verifier these weights name, {named}, is missing; pass "
+                           f"verifier=False (--no-verifier) to run the detector alone")
+    return named
