@@ -112,7 +112,7 @@ class ModelConfig:
             levels = ([list(P2_ANCHORS)] if self.p2 else []) + [list(a) for a in COCO_ANCHORS]
             self.anchors = levels
         if not (isinstance(self.anchors, list | tuple) and all(
-                isinstance(a, list | tuple) and len(a) <= MAX_ANCHOR_VALUES and all(_is_number(v) for v in a)
+                isinstance(a, list | tuple) and len(a) <= MAX_ANCHOR_VALUES and all(is_number(v) for v in a)
                 for a in self.anchors)):
             raise ConfigError(f"anchors must be lists of at most {MAX_ANCHOR_VALUES} numbers per level")
         self.anchors = [[float(v) for v in level] for level in self.anchors]
@@ -173,11 +173,13 @@ MAX_MULTIPLE = 4.0
 MAX_ANCHOR_VALUES = 32
 
 
-def _is_number(value: Any) -> bool:
+def is_number(value: Any) -> bool:
+    """A JSON / YAML number: int or float, not bool."""
     return isinstance(value, int | float) and not isinstance(value, bool)
 
 
-def _is_int(value: Any, low: int, high: int) -> bool:
+def is_int(value: Any, low: int, high: int) -> bool:
+    """An int (not bool) in low..high."""
     return isinstance(value, int) and not isinstance(value, bool) and low <= value <= high
 
 
@@ -185,22 +187,22 @@ def check_model_limits(cfg: ModelConfig) -> None:
     """Refuse wrong types and out-of-range sizes in `cfg` with one clear message (ConfigError)."""
     t = cfg.temporal
     checks = [
-        (_is_int(cfg.num_frames, 1, MAX_FRAMES), f"num_frames must be an integer in 1..{MAX_FRAMES}", cfg.num_frames),
-        (_is_int(cfg.num_classes, 1, MAX_CLASSES), f"num_classes must be an integer in 1..{MAX_CLASSES}",
+        (is_int(cfg.num_frames, 1, MAX_FRAMES), f"num_frames must be an integer in 1..{MAX_FRAMES}", cfg.num_frames),
+        (is_int(cfg.num_classes, 1, MAX_CLASSES), f"num_classes must be an integer in 1..{MAX_CLASSES}",
          cfg.num_classes),
         (isinstance(cfg.p2, bool), "p2 must be true or false", cfg.p2),
-        (_is_number(cfg.depth_multiple) and 0 < cfg.depth_multiple <= MAX_MULTIPLE,
+        (is_number(cfg.depth_multiple) and 0 < cfg.depth_multiple <= MAX_MULTIPLE,
          f"depth_multiple must be a number in (0, {MAX_MULTIPLE}]", cfg.depth_multiple),
-        (_is_number(cfg.width_multiple) and 0 < cfg.width_multiple <= MAX_MULTIPLE,
+        (is_number(cfg.width_multiple) and 0 < cfg.width_multiple <= MAX_MULTIPLE,
          f"width_multiple must be a number in (0, {MAX_MULTIPLE}]", cfg.width_multiple),
-        (all(_is_int(v, 0, 256) for v in (*t.window_size, *t.shift_size)),
+        (all(is_int(v, 0, 256) for v in (*t.window_size, *t.shift_size)),
          "temporal window_size and shift_size must hold integers in 0..256", (t.window_size, t.shift_size)),
-        (_is_int(t.depth, 0, 32), "temporal depth must be an integer in 0..32", t.depth),
-        (_is_int(t.head_dim, 1, 4096), "temporal head_dim must be an integer in 1..4096", t.head_dim),
-        (_is_number(t.mlp_ratio) and 0 < t.mlp_ratio <= 16, "temporal mlp_ratio must be in (0, 16]", t.mlp_ratio),
-        (_is_number(t.drop_path) and 0 <= t.drop_path < 1, "temporal drop_path must be in [0, 1)", t.drop_path),
+        (is_int(t.depth, 0, 32), "temporal depth must be an integer in 0..32", t.depth),
+        (is_int(t.head_dim, 1, 4096), "temporal head_dim must be an integer in 1..4096", t.head_dim),
+        (is_number(t.mlp_ratio) and 0 < t.mlp_ratio <= 16, "temporal mlp_ratio must be in (0, 16]", t.mlp_ratio),
+        (is_number(t.drop_path) and 0 <= t.drop_path < 1, "temporal drop_path must be in [0, 1)", t.drop_path),
         (isinstance(t.causal, bool), "temporal causal must be true or false", t.causal),
-        (t.temporal_dim is None or _is_int(t.temporal_dim, 1, 4096), "temporal temporal_dim must be null or an "
+        (t.temporal_dim is None or is_int(t.temporal_dim, 1, 4096), "temporal temporal_dim must be null or an "
          "integer in 1..4096", t.temporal_dim),
     ]
     for ok, message, value in checks:

@@ -11,6 +11,7 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import nn
 
+from ..config import is_int, is_number
 from ..errors import ConfigError
 
 
@@ -39,8 +40,7 @@ class VerifierConfig:
                   "min_side": (float, 0.0, 4096.0), "width": (int, 1, 1024), "power": (float, 0.0, 16.0)}
         for name, (kind, low, high) in limits.items():
             value = getattr(self, name)
-            allowed = (int,) if kind is int else (int, float)
-            if not isinstance(value, allowed) or isinstance(value, bool) or not low <= value <= high:
+            if not (is_int(value, low, high) if kind is int else is_number(value) and low <= value <= high):
                 raise ConfigError(f"verifier {name} must be {'an integer' if kind is int else 'a number'} in "
                                   f"{low}..{high}, got {value!r:.80}")
 
