@@ -132,7 +132,6 @@ class StreamingDetector:
         self.square = num_streams > 1 if square is None else square
         self.settings = InferenceSettings(img_size, conf, iou, max_detections, num_streams,
                                           None if classes is None else tuple(classes), augment)
-        self.profile = profile
         self.timer = StageTimer(backend.device, STAGES if verifier is None else (*STAGES, "verify"), profile)
         self.timings = self.timer.timings
         self.reset()
