@@ -21,6 +21,7 @@ from typing import Protocol
 
 import numpy as np
 import torch
+from torch import nn
 
 from ..data.letterbox import Letterbox, apply_letterbox
 from ..errors import ConfigError
@@ -79,21 +80,26 @@ class NewestFrame:
     """
 
     def __init__(self) -> None:
-        self.plans: dict[tuple, BlockPlan] = {}
+        self.plans: dict[tuple, BlockPlan | None] = {}  # None: the temporal window is shorter than the clip
 
     def __call__(self, model: TransVisDrone, clips: list[torch.Tensor]) -> list[torch.Tensor]:
         if model.temporal is None:
             return [x[:, -1:] for x in clips]
-        out = []
-        for level, (block, x) in enumerate(zip(model.temporal, clips, strict=True)):
-            key = (level, *x.shape[-2:], x.device, x.dtype)
-            if key not in self.plans:
-                try:
-                    self.plans[key] = plan_block(block, *x.shape[-2:], x.device, x.dtype)
-                except ConfigError:  # the temporal window is shorter than the clip
-                    return [x[:, -1:] for x in AllFrames()(model, clips)]
-            out.append(newest_frame_block(block, x, self.plans[key])[:, None])
-        return out
+        plans = [self._plan(level, block, x) for level, (block, x) in enumerate(zip(model.temporal, clips,
+                                                                                    strict=True))]
+        if None in plans:
+            return [x[:, -1:] for x in AllFrames()(model, clips)]
+        return [newest_frame_block(block, x, plan)[:, None]
+                for block, x, plan in zip(model.temporal, clips, plans, strict=True)]
+
+    def _plan(self, level: int, block: nn.Module, x: torch.Tensor) -> BlockPlan | None:
+        key = (level, *x.shape[-2:], x.device, x.dtype)
+        if key not in self.plans:
+            try:
+                self.plans[key] = plan_block(block, *x.shape[-2:], x.device, x.dtype)
+            except ConfigError:
+                self.plans[key] = None
+        return self.plans[key]
 
 
 @dataclass(frozen=True)
