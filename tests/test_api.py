@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from transvisdrone.api import Detector
-from transvisdrone.config import ModelConfig
+from transvisdrone.config import ModelConfig, TemporalConfig
 from transvisdrone.data.clips import clip_indices
 from transvisdrone.data.letterbox import letterbox_params
 from transvisdrone.errors import ConfigError, WeightsError
@@ -135,3 +135,23 @@ def test_a_bf16_model_predicts_as_its_fp32_original():
     for a, b in zip(full, low, strict=True):  # bf16 keeps 8 bits: compare the best, away from the threshold
         assert len(a) > 10 and abs(len(a) - len(b)) <= 0.2 * len(a)
         np.testing.assert_allclose(np.sort(b.scores)[-10:], np.sort(a.scores)[-10:], atol=0.05)
+
+
+def test_a_temporal_window_shorter_than_the_clip_takes_the_full_clip_pass_and_remembers_it():
+    from transvisdrone.inference.clip_runner import ClipRunner, InferenceSettings
+
+    torch.manual_seed(0)
+    cfg = ModelConfig.preset("n", num_frames=3, width_multiple=0.125,
+                             temporal=TemporalConfig(window_size=(2, 8, 8), shift_size=(1, 4, 4)))
+    det = Detector.from_config(cfg)
+    rng = np.random.default_rng(0)
+    frames = [rng.integers(0, 255, (64, 64, 3), dtype=np.uint8) for _ in range(3)]
+    box = letterbox_params((64, 64), 64, 32, square=False)
+    runner = ClipRunner(det.model, InferenceSettings(64))
+    with torch.no_grad():
+        feats = runner.extract(frames, box)  # per level [1, 3, C, H, W]: one view, one clip of 3 frames
+        newest = runner.temporal(det.model, [level[0][None] for level in feats])
+        clip_model = det.model.mix(det.model.extract(torch.stack([frame_to_tensor(f, box) for f in frames])))
+    for got, want in zip(newest, clip_model, strict=True):
+        torch.testing.assert_close(got[0, -1], want[-1], atol=1e-4, rtol=1e-4)
+    assert None in runner.temporal.plans.values()  # the failed plan is kept, not tried again per batch
