@@ -164,7 +164,8 @@ def export(args: argparse.Namespace) -> None:
     counts = {"videos": len(videos), "negative_videos": 0, "images": 0, "positive_images": 0, "boxes": 0}
     start = time.perf_counter()
     for video in videos:
-        frames = scored_frames(video, args.every)
+        every = args.every if video.labels.num_boxes else (args.every_negative or args.every)
+        frames = scored_frames(video, every)
         positives, boxes = export_video(video, frames, images, labels)
         counts["images"] += len(frames)
         counts["positive_images"] += positives
@@ -228,17 +229,19 @@ def parse_overrides(pairs: Sequence[str]) -> dict[str, object]:
 
 
 def train(args: argparse.Namespace) -> None:
-    """`train`: YOLOv8n from scratch for a wall-clock budget of `--minutes`."""
+    """`train`: the peer from scratch, for a wall-clock budget of `--minutes` or for `--epochs` epochs."""
     set_threads(args.threads)
     out = Path(args.out).resolve()
-    model = YOLO("yolov8n.yaml")  # architecture only, random weights: nothing to download
+    model = YOLO(f"{args.model}.yaml")  # architecture only, random weights: nothing to download
     meter = ThroughputMeter()
     meter.attach(model)
     start = time.perf_counter()
     settings = dict(data=str(Path(args.dataset).resolve()), imgsz=args.img, batch=args.batch, epochs=args.epochs,
-                    time=args.minutes / 60, device=args.device, workers=args.workers, val=False, plots=False,
+                    device=args.device, workers=args.workers, val=False, plots=False,
                     pretrained=False, amp=False, seed=args.seed, project=str(out.parent), name=out.name,
                     exist_ok=True)
+    if args.minutes is not None:
+        settings["time"] = args.minutes / 60
     settings.update(parse_overrides(args.set))
     model.train(**settings)
     weights = out / "weights"
@@ -352,6 +355,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--split", default="train", help="split to export (default %(default)s)")
     p.add_argument("--every", type=int, default=3,
                    help="keep the labelled frames with frame %% K == 0 (default %(default)s)")
+    p.add_argument("--every-negative", type=int,
+                   help="K for the videos without any target (default: --every)")
     p.add_argument("--val-images", type=int, default=VAL_IMAGES,
                    help="train images listed as `val` for Ultralytics' end-of-training check (default %(default)s)")
     p.add_argument("--out", default="runs/peer/data", help="dataset folder (default %(default)s)")
@@ -359,11 +364,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("train", help="train YOLOv8n from scratch for a wall-clock budget", description=train.__doc__)
     p.add_argument("--dataset", default="runs/peer/data/data.yaml", help="data.yaml written by export")
-    p.add_argument("--minutes", type=float, required=True, help="wall-clock training budget in minutes")
-    p.add_argument("--epochs", type=int, default=1000,
-                   help="epoch cap (default %(default)s); Ultralytics re-plans the epochs to fit the budget after the "
-                        "first epoch, but optimizer=auto chooses from it (MuSGD above 10k iterations of 64 images, "
-                        "else AdamW)")
+    p.add_argument("--model", default="yolov8n", choices=["yolov8n", "yolo11n"],
+                   help="Ultralytics architecture, randomly initialised (default %(default)s)")
+    p.add_argument("--minutes", type=float,
+                   help="wall-clock training budget in minutes (default: none, train --epochs epochs)")
+    p.add_argument("--epochs", type=int, default=100,
+                   help="epochs, or with --minutes the cap that Ultralytics re-plans to fit the budget after the first "
+                        "epoch (default %(default)s, Ultralytics' own); optimizer=auto chooses from it (MuSGD above "
+                        "10k iterations of 64 images, else AdamW). A fixed epoch count makes the result independent of "
+                        "what else runs on the machine")
     p.add_argument("--img", type=int, default=320, help="training image size (default %(default)s)")
     p.add_argument("--batch", type=int, default=16, help="batch size (default %(default)s)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default %(default)s)")
