@@ -156,6 +156,26 @@ def test_evaluation_scores_only_the_chosen_classes(synth_yaml: Path) -> None:
     assert [d.classes.tolist() for d in birds] == [[1] * int((d.classes == 1).sum()) for d in every]
 
 
+def test_no_cache_decodes_the_videos_and_gives_the_cached_runs_predictions(val_run: Path, synth_yaml: Path,
+                                                                             weights: Path, tmp_path: Path) -> None:
+    argv = ["val", "--weights", str(weights), "--data", str(synth_yaml), "--split", "test", "--img", "128",
+            "--every", "4", "--out", str(tmp_path / "run"), "--no-progress", "--no-cache",
+            "--cache-dir", str(tmp_path / "cache")]
+    assert main(argv) == 0
+    assert not (tmp_path / "cache").exists()
+    cached = json.loads((val_run / "run" / "predictions.json").read_text())["frames"]
+    decoded = json.loads((tmp_path / "run" / "predictions.json").read_text())["frames"]
+    assert decoded == cached
+
+
+def test_no_cache_with_a_shrunk_cache_is_refused(synth_yaml: Path, weights: Path, tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["val", "--weights", str(weights), "--data", str(synth_yaml), "--no-cache", "--cache-max-side", "64",
+            "--out", str(tmp_path / "run"), "--no-progress"]
+    assert main(argv) == 2
+    assert "--no-cache" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("case", ["missing_weights", "missing_split", "no_inputs", "bad_predictions", "bad_class"])
 def test_errors_exit_2(case: str, synth_yaml: Path, weights: Path, tmp_path: Path,
                        capsys: pytest.CaptureFixture[str]) -> None:

@@ -43,6 +43,9 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--cache-max-side", type=positive_int,
                    help="decode frames shrunk to this longer side, as training's data.cache_max_side does (reuses "
                         "its cache; scores stay in source pixels; default: full size)")
+    p.add_argument("--no-cache", action="store_true",
+                   help="decode the video files as their frames are read and write no cache (a full-size cache of "
+                        "a split can take tens of GB)")
     p.add_argument("--out", type=Path, default=Path("runs/val"), help="output folder (default runs/val)")
     p.add_argument("--json-out", type=Path, help="also write metrics.json's contents to this file")
     p.add_argument("--predictions", type=Path,
@@ -72,7 +75,10 @@ def _evaluate(args: argparse.Namespace
     verifier = chosen_verifier(args.weights, inference_setup(args.weights), verifier_choice(args))
     detector = Detector.from_weights(args.weights, args.device, verifier or False)
     args.img = detector.setup.input_size(args.img)
-    videos = load_split(spec, args.split, args.cache_dir, cache_max_side=args.cache_max_side)
+    if args.no_cache and args.cache_max_side:
+        raise ConfigError("--no-cache decodes full-size frames; it cannot be combined with --cache-max-side")
+    cache_dir = None if args.no_cache else args.cache_dir
+    videos = load_split(spec, args.split, cache_dir, cache_max_side=args.cache_max_side)
     settings = eval_settings(img_size=args.img, conf=args.conf, iou=args.iou, batch_size=args.batch,
                             classes=detector.cfg.class_indices(args.classes), augment=args.augment)
     result = evaluate_videos(detector, videos, args.every, settings, progress=not args.no_progress)
