@@ -13,6 +13,7 @@ from transvisdrone.data.letterbox import letterbox_params
 from transvisdrone.errors import ConfigError, WeightsError
 from transvisdrone.inference.clip_runner import frame_to_tensor
 from transvisdrone.inference.postprocess import postprocess
+from transvisdrone.inference.raw_decoding import raw_decoder
 
 
 def test_causal_clip_puts_the_frame_of_interest_last_and_repeats_the_first_frame():
@@ -37,7 +38,7 @@ def test_predict_equals_running_the_clip_model_frame_by_frame():
         clip = tensors[clip_indices(f, 3)][None]
         with torch.no_grad():
             raw = [o[:, -1] for o in det.model(clip)]
-        expected = postprocess(raw, det.model.head.anchors, det.cfg.strides, [box], conf_threshold=0.2)[0]
+        expected = postprocess(raw, raw_decoder(det.cfg), [box], conf_threshold=0.2)[0]
         assert len(expected) > 3
         np.testing.assert_allclose(_rows(results[f]), _rows(expected), atol=1e-3)
 

@@ -36,6 +36,10 @@ COCO_ANCHORS: tuple[tuple[float, ...], ...] = (
 #: Anchors for the optional P2/4 level (YOLOv5 p2 model), in input pixels.
 P2_ANCHORS: tuple[float, ...] = (4, 5, 8, 10, 13, 16)
 
+#: Detection heads: YOLOv5's anchor-based head (the paper's, `models.head`) and an anchor-free
+#: decoupled head (`models.anchor_free_head`).
+HEADS: tuple[str, ...] = ("yolov5", "anchor_free")
+
 
 @dataclass
 class TemporalConfig:
@@ -72,9 +76,12 @@ class ModelConfig:
         num_frames: Clip length T (>= 1). With T = 1 the model is exactly YOLOv5.
         num_classes: Number of object classes.
         names: Class names, one per class (default "drone" for one class).
-        anchors: Per level, flat (w, h) pairs in input pixels.
+        anchors: Per level, flat (w, h) pairs in input pixels (unused by the anchor-free head).
         p2: Add a fourth, stride-4 detection level for tiny objects (as for AOT).
         temporal: Settings of the Video-Swin blocks.
+        head: ``yolov5``: YOLOv5's anchor-based head, the paper's (default); ``anchor_free``: a
+            decoupled anchor-free head with distribution box outputs, trained with task-aligned
+            assignment (`models.anchor_free_head`, `anchor_free_loss`).
     """
 
     scale: str = "s"
@@ -86,6 +93,7 @@ class ModelConfig:
     temporal: TemporalConfig = field(default_factory=TemporalConfig)
     depth_multiple: float | None = None
     width_multiple: float | None = None
+    head: str = "yolov5"
 
     def __post_init__(self) -> None:
         if isinstance(self.temporal, dict):
@@ -191,6 +199,7 @@ def check_model_limits(cfg: ModelConfig) -> None:
         (is_int(cfg.num_classes, 1, MAX_CLASSES), f"num_classes must be an integer in 1..{MAX_CLASSES}",
          cfg.num_classes),
         (isinstance(cfg.p2, bool), "p2 must be true or false", cfg.p2),
+        (isinstance(cfg.head, str) and cfg.head in HEADS, f"head must be one of {', '.join(HEADS)}", cfg.head),
         (is_number(cfg.depth_multiple) and 0 < cfg.depth_multiple <= MAX_MULTIPLE,
          f"depth_multiple must be a number in (0, {MAX_MULTIPLE}]", cfg.depth_multiple),
         (is_number(cfg.width_multiple) and 0 < cfg.width_multiple <= MAX_MULTIPLE,

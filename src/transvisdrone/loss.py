@@ -3,21 +3,45 @@
 The paper prints squared-error YOLOv1 formulas, but its numbers come from YOLOv5's loss; this is
 that loss, with anchor-ratio matching (`anchor_t`), two neighbouring cells per target and the
 per-level objectness balance [4, 1, 0.4], applied to the T frames of each clip. Frames without
-targets contribute objectness negatives only.
+targets contribute objectness negatives only. The anchor-free head has its own loss
+(`anchor_free_loss`), configured under `LossConfig.anchor_free`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 from torch import nn
 
+from .config import from_dict, is_int
+from .errors import ConfigError
 from .ops import complete_iou
 
 #: The 5 cells a target may be assigned to: its own and, by the sub-cell position, 2 neighbours.
 _OFFSETS = torch.tensor([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]], dtype=torch.float32) * 0.5
+
+
+@dataclass
+class AnchorFreeLossConfig:
+    """Gains and assignment of the anchor-free head's loss (`anchor_free_loss.AnchorFreeLoss`).
+
+    Attributes:
+        box, cls, dfl: Gains of the CIoU box, BCE class and distribution focal parts.
+        topk, alpha, beta: Task-aligned assignment (`assigner.TaskAlignedAssigner`).
+    """
+
+    box: float = 7.5
+    cls: float = 0.5
+    dfl: float = 1.5
+    topk: int = 10
+    alpha: float = 0.5
+    beta: float = 6.0
+
+    def __post_init__(self) -> None:
+        if not is_int(self.topk, 1, 1000):
+            raise ConfigError(f"loss.anchor_free.topk must be an integer in 1..1000, got {self.topk!r:.80}")
 
 
 @dataclass
@@ -29,6 +53,8 @@ class LossConfig:
         anchor_t: A target matches an anchor when both w and h ratios are below this.
         key_frame_weight: Weight of the frame of interest (the last) relative to the other frames.
         key_frame_only: Train on the frame of interest alone.
+        anchor_free: The loss of the anchor-free head (`ModelConfig.head = "anchor_free"`), which uses
+            the two frame settings above and none of the others.
     """
 
     box: float = 0.05
@@ -37,10 +63,24 @@ class LossConfig:
     anchor_t: float = 4.0
     key_frame_weight: float = 1.0
     key_frame_only: bool = False
+    anchor_free: AnchorFreeLossConfig = field(default_factory=AnchorFreeLossConfig)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.anchor_free, dict):
+            self.anchor_free = from_dict(AnchorFreeLossConfig, self.anchor_free)
+
+
+def frame_weights(num_images: int, num_frames: int, cfg: LossConfig, device: torch.device) -> torch.Tensor:
+    """Tensor[B*T] weight per image, mean 1: the last frame of each clip weighted as `cfg` says."""
+    w = torch.ones(num_images // num_frames, num_frames, device=device)
+    if cfg.key_frame_only:
+        w[:, :-1] = 0.0
+    w[:, -1] *= cfg.key_frame_weight
+    return (w / w.mean()).flatten()
 
 
 class YoloLoss(nn.Module):
-    """Callable `loss(raw_levels, targets) -> (total, parts)`.
+    """Callable `loss(raw_levels, targets) -> (total, parts)`, the parts named by `part_names`.
 
     Args:
         anchors: Tensor[levels, A, 2] in input pixels.
@@ -54,6 +94,8 @@ class YoloLoss(nn.Module):
             target count over processes rather than each process's own, so N processes give the
             gradients of one process with N times the batch.
     """
+
+    part_names = ("box", "obj", "cls")
 
     def __init__(self, anchors: torch.Tensor, strides: tuple[int, ...], num_classes: int, num_frames: int,
                  img_size: int, cfg: LossConfig | None = None,
@@ -70,11 +112,7 @@ class YoloLoss(nn.Module):
 
     def frame_weights(self, num_images: int, device: torch.device) -> torch.Tensor:
         """Tensor[B*T] weight per image, mean 1: the last frame of each clip weighted as configured."""
-        w = torch.ones(num_images // self.num_frames, self.num_frames, device=device)
-        if self.cfg.key_frame_only:
-            w[:, :-1] = 0.0
-        w[:, -1] *= self.cfg.key_frame_weight
-        return (w / w.mean()).flatten()
+        return frame_weights(num_images, self.num_frames, self.cfg, device)
 
     def forward(self, raw_levels: list[torch.Tensor], targets: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Loss of one batch.

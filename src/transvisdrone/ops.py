@@ -1,4 +1,4 @@
-"""Box conversions, YOLO decoding and NMS (torchvision.ops where it has the operation)."""
+"""Box conversions, YOLO decoding (anchor-based and anchor-free) and NMS (torchvision.ops where it can)."""
 
 from __future__ import annotations
 
@@ -55,6 +55,56 @@ def decode(raw_levels: list[torch.Tensor], anchors: torch.Tensor, strides: tuple
     """Decode all levels: per level Tensor[N, A, H_l, W_l, 5 + C] -> Tensor[N, sum(A*H_l*W_l), 5 + C]."""
     return torch.cat([decode_level(r, anchors[i], s) for i, (r, s) in enumerate(zip(raw_levels, strides,
                                                                                      strict=True))], dim=1)
+
+
+#: Bins of the anchor-free head's distribution over each box side's distance (GFL, Li et al. 2020,
+#: Sec. 3.3): distances 0 .. DFL_BINS - 1 in units of the level's stride.
+DFL_BINS = 16
+
+
+def anchor_points(height: int, width: int, stride: int, device: torch.device, dtype: torch.dtype) -> torch.Tensor:
+    """Cell centres of one level, row-major: Tensor[H*W, 2] as (x, y) in input pixels."""
+    ys, xs = torch.meshgrid(torch.arange(height, device=device, dtype=dtype),
+                            torch.arange(width, device=device, dtype=dtype), indexing="ij")
+    return (torch.stack((xs, ys), dim=-1).view(-1, 2) + 0.5) * stride
+
+
+def dfl_distances(logits: torch.Tensor) -> torch.Tensor:
+    """Expected side distances of the bin distributions (GFL's integral): Tensor[..., 4 * DFL_BINS] logits
+    of (left, top, right, bottom) -> Tensor[..., 4] in bins (stride units)."""
+    probs = logits.unflatten(-1, (4, DFL_BINS)).softmax(-1)
+    return probs @ torch.arange(DFL_BINS, device=logits.device, dtype=probs.dtype)
+
+
+def distances_to_xyxy(points: torch.Tensor, distances: torch.Tensor) -> torch.Tensor:
+    """Boxes from points Tensor[P, 2] and their (left, top, right, bottom) distances Tensor[..., P, 4],
+    same units: Tensor[..., P, 4] as x1, y1, x2, y2."""
+    left_top, right_bottom = distances.split(2, dim=-1)
+    return torch.cat((points - left_top, points + right_bottom), dim=-1)
+
+
+def decode_anchor_free_level(raw: torch.Tensor, stride: int) -> torch.Tensor:
+    """Decode one level of the anchor-free head into the layout `decode_level` gives.
+
+    Args:
+        raw: Tensor[N, 1, H, W, 4 * DFL_BINS + C]: per cell the bin logits of the left, top, right
+            and bottom distances from the cell centre, then the class logits.
+        stride: The level's stride in input pixels.
+
+    Returns:
+        Tensor[N, H*W, 5 + C] float32: `[cx, cy, w, h]` in input pixels, an objectness of 1 (the
+        class probabilities are the scores) and the sigmoid class probabilities.
+    """
+    n, _, h, w, k = raw.shape
+    y = raw.float().view(n, h * w, k)
+    points = anchor_points(h, w, stride, raw.device, y.dtype)
+    boxes = xyxy_to_cxcywh(distances_to_xyxy(points, dfl_distances(y[..., :4 * DFL_BINS]) * stride))
+    return torch.cat((boxes, torch.ones_like(boxes[..., :1]), y[..., 4 * DFL_BINS:].sigmoid()), dim=-1)
+
+
+def decode_anchor_free(raw_levels: list[torch.Tensor], strides: tuple[int, ...]) -> torch.Tensor:
+    """Decode all levels: per level Tensor[N, 1, H_l, W_l, 4 * DFL_BINS + C] -> Tensor[N, sum(H_l*W_l), 5 + C]."""
+    return torch.cat([decode_anchor_free_level(r, s) for r, s in zip(raw_levels, strides, strict=True)], dim=1)
 
 
 def non_max_suppression(predictions: torch.Tensor, conf_threshold: float = 0.25, iou_threshold: float = 0.45,

@@ -19,6 +19,7 @@ from transvisdrone.data.sources import load_split
 from transvisdrone.engine.evaluation import detect_video, eval_settings, evaluate_videos
 from transvisdrone.inference.clip_runner import InferenceSettings, frame_to_tensor
 from transvisdrone.inference.postprocess import Detections, postprocess
+from transvisdrone.inference.raw_decoding import raw_decoder
 from transvisdrone.models import build_model
 from transvisdrone.weights.format import save_weights
 
@@ -54,8 +55,8 @@ def _naive(detector: Detector, video, frames: list[int], settings: InferenceSett
             indices = clip_indices(f, detector.cfg.num_frames)
             clip = torch.stack([frame_to_tensor(video.frame(i), box) for i in indices])
             raw = [level[:, -1] for level in detector.model(clip[None])]
-            results += postprocess(raw, detector.model.head.anchors, detector.cfg.strides, [box],
-                                   settings.conf, settings.iou, settings.max_detections)
+            results += postprocess(raw, raw_decoder(detector.cfg), [box], settings.conf, settings.iou,
+                                   settings.max_detections)
     return results
 
 

@@ -31,7 +31,7 @@ def test_mirrored_raw_outputs_decode_to_mirrored_boxes():
     mirrored = decode_level(mirror_raw(raw), anchors, stride).view(2, 3, 4, 5, 6).flip(3)
     torch.testing.assert_close(mirrored[..., 0], 5 * stride - plain[..., 0])  # cx -> canvas width - cx
     torch.testing.assert_close(mirrored[..., 1:], plain[..., 1:])
-    torch.testing.assert_close(merge_mirrors([torch.cat([raw, mirror_raw(raw)])])[0], raw)
+    torch.testing.assert_close(merge_mirrors([torch.cat([raw, mirror_raw(raw)])], mirror_raw)[0], raw)
 
 
 def mirrored_back(detections, width: int):

@@ -6,10 +6,12 @@ import torch
 
 from transvisdrone.data.letterbox import apply_letterbox, letterbox_params
 from transvisdrone.inference.postprocess import decode_predictions, postprocess
+from transvisdrone.inference.raw_decoding import AnchorDecoder
 
 ANCHORS = torch.tensor([[[10, 13], [16, 30], [33, 23]], [[30, 61], [62, 45], [59, 119]],
                         [[116, 90], [156, 198], [373, 326]]], dtype=torch.float32)
 STRIDES = (8, 16, 32)
+DECODER = AnchorDecoder(ANCHORS, STRIDES)
 
 
 def empty_raw(num_classes: int = 2, size: int = 64) -> list[torch.Tensor]:
@@ -29,7 +31,7 @@ def place(raw, level, anchor, gy, gx, cls, obj_logit=10.0):
 def test_decode_layout_matches_yolov5_convention():
     raw = empty_raw()
     place(raw, level=0, anchor=1, gy=3, gx=5, cls=1)
-    pred = decode_predictions(raw, ANCHORS, STRIDES)
+    pred = decode_predictions(raw, DECODER)
     assert pred.shape == (1, 3 * (8 * 8 + 4 * 4 + 2 * 2), 7)
     best = pred[0, pred[0, :, 4].argmax()]
     torch.testing.assert_close(best[:4], torch.tensor([44.0, 28.0, 16.0, 30.0]))  # (5+0.5)*8, (3+0.5)*8
@@ -42,12 +44,12 @@ def test_postprocess_keeps_known_boxes_and_applies_class_aware_nms():
     place(raw, 0, 1, 3, 5, cls=0, obj_logit=5.0)  # overlaps A (IoU ~0.27 < 0.45): kept
     place(raw, 0, 0, 3, 6, cls=0, obj_logit=4.0)  # shifted by 8 px, IoU 0.11 with A: kept
     place(raw, 2, 0, 1, 1, cls=1)                 # big box of class 1
-    det = postprocess(raw, ANCHORS, STRIDES, conf_threshold=0.25, iou_threshold=0.45)[0]
+    det = postprocess(raw, DECODER, conf_threshold=0.25, iou_threshold=0.45)[0]
     assert len(det) == 4
     assert set(det.classes.tolist()) == {0, 1}
     np.testing.assert_allclose(det.boxes_xyxy[0], [39, 21.5, 49, 34.5], atol=1e-4)
     assert np.all(np.diff(det.scores) <= 0)
-    strict = postprocess(raw, ANCHORS, STRIDES, conf_threshold=0.25, iou_threshold=0.2)[0]
+    strict = postprocess(raw, DECODER, conf_threshold=0.25, iou_threshold=0.2)[0]
     assert len(strict) == 3  # the 16x30 box overlapping A is now suppressed, the class-1 box is not
 
 
@@ -55,20 +57,20 @@ def test_class_filter_keeps_the_named_classes_only():
     raw = empty_raw()
     place(raw, 0, 0, 3, 5, cls=0)  # a drone
     place(raw, 2, 0, 1, 1, cls=1)  # a bird
-    drones = postprocess(raw, ANCHORS, STRIDES, classes=[0])[0]
+    drones = postprocess(raw, DECODER, classes=[0])[0]
     assert drones.classes.tolist() == [0] and drones.boxes_xyxy.shape == (1, 4) and drones.scores.shape == (1,)
-    assert postprocess(raw, ANCHORS, STRIDES, classes=[1])[0].classes.tolist() == [1]
-    assert len(postprocess(raw, ANCHORS, STRIDES, classes=None)[0]) == 2
+    assert postprocess(raw, DECODER, classes=[1])[0].classes.tolist() == [1]
+    assert len(postprocess(raw, DECODER, classes=None)[0]) == 2
 
 
 def test_confidence_filter_and_max_detections():
     raw = empty_raw()
     place(raw, 0, 0, 3, 5, cls=0, obj_logit=-2.0)  # score ~0.12
-    assert len(postprocess(raw, ANCHORS, STRIDES, conf_threshold=0.25)[0]) == 0
-    assert len(postprocess(raw, ANCHORS, STRIDES, conf_threshold=0.1)[0]) == 1
+    assert len(postprocess(raw, DECODER, conf_threshold=0.25)[0]) == 0
+    assert len(postprocess(raw, DECODER, conf_threshold=0.1)[0]) == 1
     for gx in range(8):
         place(raw, 0, 0, 0, gx, cls=0)
-    assert len(postprocess(raw, ANCHORS, STRIDES, conf_threshold=0.25, iou_threshold=0.99,
+    assert len(postprocess(raw, DECODER, conf_threshold=0.25, iou_threshold=0.99,
                            max_detections=5)[0]) == 5
 
 
@@ -91,8 +93,8 @@ def test_half_precision_outputs_are_decoded_and_suppressed_in_fp32(dtype):
     raw = empty_raw()
     place(raw, 0, 0, 3, 5, cls=0)
     place(raw, 2, 2, 1, 1, cls=1)
-    pred = decode_predictions([r.to(dtype) for r in raw], ANCHORS, STRIDES)
+    pred = decode_predictions([r.to(dtype) for r in raw], DECODER)
     assert pred.dtype == torch.float32
-    torch.testing.assert_close(pred, decode_predictions([r.to(dtype).float() for r in raw], ANCHORS, STRIDES))
-    low = postprocess([r.to(dtype) for r in raw], ANCHORS, STRIDES)[0]  # NMS on CPU has no fp16/bf16 kernel
+    torch.testing.assert_close(pred, decode_predictions([r.to(dtype).float() for r in raw], DECODER))
+    low = postprocess([r.to(dtype) for r in raw], DECODER)[0]  # NMS on CPU has no fp16/bf16 kernel
     assert len(low) == 2 and low.boxes_xyxy.dtype == np.float32

@@ -9,6 +9,7 @@ import torch
 from transvisdrone.cli import main
 from transvisdrone.errors import WeightsError
 from transvisdrone.inference.postprocess import decode_predictions
+from transvisdrone.inference.raw_decoding import raw_decoder
 from transvisdrone.weights.format import model_from_weights
 from transvisdrone.weights.yolov5 import convert_yolov5
 
@@ -41,7 +42,7 @@ def test_converted_weights_match_yolov5_decoded_predictions(tmp_path, yaml_name,
     x = torch.rand(2, 3, 192, 256)
     with torch.no_grad():
         expected = reference(x)[0]
-        ours = decode_predictions(model(x[:, None]), model.head.anchors, model.strides)
+        ours = decode_predictions(model(x[:, None]), raw_decoder(model.cfg))
     torch.testing.assert_close(ours, expected, atol=1e-4, rtol=1e-4)
 
 

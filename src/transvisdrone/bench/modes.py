@@ -29,6 +29,7 @@ import torch
 from ..config import ModelConfig, TemporalConfig
 from ..data.letterbox import letterbox_params
 from ..inference.clip_runner import AllFrames, InferenceSettings, decode, frame_to_tensor
+from ..inference.raw_decoding import raw_decoder
 from ..inference.stage_timer import StageTimer
 from ..models import TransVisDrone, build_model
 from ..models.newest_frame import newest_frame_block, plan_block
@@ -117,6 +118,7 @@ def _clip_mode(name: str, model: TransVisDrone, cfg: BenchConfig, sliding: bool,
     dtype = torch.float16 if cfg.half else torch.float32
     box = letterbox_params((cfg.img_size, cfg.img_size), cfg.img_size, max(model.strides))
     settings = InferenceSettings(cfg.img_size)
+    decoder = raw_decoder(model.cfg, device)
     stages, recent = StageTimer(device), []
 
     @torch.inference_mode()
@@ -137,7 +139,7 @@ def _clip_mode(name: str, model: TransVisDrone, cfg: BenchConfig, sliding: bool,
         kept = [m[:, -1] if sliding else m.flatten(0, 1) for m in mixed]
         raw = _timed(stages, "head", lambda: model.head(kept))
         count = cfg.batch if sliding else cfg.batch * t
-        _timed(stages, "nms", lambda: decode(raw, model.head.anchors, model.strides, [box] * count, settings))
+        _timed(stages, "nms", lambda: decode(raw, decoder, [box] * count, settings))
         if not sliding:
             recent.clear()
 

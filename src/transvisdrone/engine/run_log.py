@@ -1,14 +1,17 @@
 """The run folder's `results.csv` (one row per epoch) and its curves PNG.
 
-`data_wait` is the share of the epoch's wall time the loop spent waiting for the next batch."""
+The loss parts are the head's: box, obj, cls for YOLOv5's, box, cls, dfl for the anchor-free head
+(the other column stays empty). `data_wait` is the share of the epoch's wall time the loop spent
+waiting for the next batch."""
 
 from __future__ import annotations
 
 import csv
 from pathlib import Path
 
-COLUMNS = ("epoch", "train/box", "train/obj", "train/cls", "lr", "val/ap50", "val/precision", "val/recall",
-           "val/f1", "skipped_steps", "seconds", "data_wait")
+LOSS_COLUMNS = ("train/box", "train/obj", "train/cls", "train/dfl")
+PLOTTED = ("lr", "val/ap50", "val/precision", "val/recall", "val/f1")
+COLUMNS = ("epoch", *LOSS_COLUMNS, *PLOTTED, "skipped_steps", "seconds", "data_wait")
 
 
 def append_row(path: Path, row: dict[str, float | int | None]) -> None:
@@ -33,7 +36,7 @@ def truncate_after(path: Path, epoch: int) -> None:
 
 
 def plot_results(path: Path, out_png: Path) -> None:
-    """Loss parts, learning rate and validation metrics against epoch."""
+    """The head's loss parts, learning rate and validation metrics against epoch."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -44,9 +47,11 @@ def plot_results(path: Path, out_png: Path) -> None:
     if not rows:
         return
     epochs = [int(r["epoch"]) for r in rows]
-    keys = [k for k in COLUMNS[1:9]]
-    fig, axes = plt.subplots(2, 4, figsize=(14, 6))
-    for ax, key in zip(axes.flat, keys, strict=True):
+    keys = [k for k in LOSS_COLUMNS if any(r.get(k) for r in rows)] + list(PLOTTED)
+    fig, axes = plt.subplots(2, (len(keys) + 1) // 2, figsize=(14, 6))
+    for ax in axes.flat[len(keys):]:
+        ax.axis("off")
+    for ax, key in zip(axes.flat, keys, strict=False):
         values = [float(r[key]) if r[key] != "" else float("nan") for r in rows]
         ax.plot(epochs, values, marker=".")
         ax.set_title(key)

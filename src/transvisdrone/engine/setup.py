@@ -4,15 +4,18 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import torch
 from torch.utils.data import DataLoader, DistributedSampler
 
+from ..anchor_free_loss import AnchorFreeLoss
 from ..data.dataset import ClipDataset, build_dataset, collate_clips
 from ..data.dataset_yaml import load_dataset_spec
 from ..errors import ConfigError, WeightsError
+from ..loss import YoloLoss
 from ..models import TransVisDrone, build_model
 from ..weights.format import load_matching, load_weights
 from ..weights.yolov5 import convert_yolov5
@@ -31,10 +34,11 @@ def build_datasets(cfg: TrainConfig, data_yaml: str | Path) -> tuple[ClipDataset
 
 def initial_model(cfg: TrainConfig, train_set: ClipDataset, log: bool,
                   initial: dict[str, torch.Tensor] | None) -> TransVisDrone:
-    """The model for a new run: class names from the data, anchors refit if needed, and the tensors of
-    `initial` (`initial_state(cfg.weights)`, read before any data work) where names and shapes agree."""
+    """The model for a new run: class names from the data, anchors refit if needed (the YOLOv5 head's
+    only), and the tensors of `initial` (`initial_state(cfg.weights)`, read before any data work)
+    where names and shapes agree."""
     model_cfg = dataclasses.replace(cfg.model, num_classes=len(train_set.names), names=list(train_set.names))
-    if cfg.autoanchor:
+    if cfg.autoanchor and model_cfg.head == "yolov5":
         sizes = label_sizes(train_set.videos, cfg.data.img_size)
         anchors, before, after = refit_if_needed(sizes, model_cfg.anchors, cfg.loss.anchor_t, seed=cfg.seed)
         if log:
@@ -49,6 +53,16 @@ def initial_model(cfg: TrainConfig, train_set: ClipDataset, log: bool,
             print(f"initial weights {cfg.weights}: {counts['loaded']} tensors loaded, "
                   f"{counts['partial']} partly, {counts['skipped']} fresh")
     return model
+
+
+def build_loss(model: TransVisDrone, cfg: TrainConfig,
+               mean_over_processes: Callable[[torch.Tensor], torch.Tensor] | None) -> YoloLoss | AnchorFreeLoss:
+    """The loss of `model`'s head: YOLOv5's, or the anchor-free head's (`ModelConfig.head`)."""
+    mcfg = model.cfg
+    if mcfg.head == "anchor_free":
+        return AnchorFreeLoss(mcfg.strides, mcfg.num_classes, mcfg.num_frames, cfg.loss, mean_over_processes)
+    return YoloLoss(model.head.anchors, mcfg.strides, mcfg.num_classes, mcfg.num_frames, cfg.data.img_size,
+                    cfg.loss, mean_over_processes)
 
 
 def initial_state(path: str, num_frames: int) -> dict[str, torch.Tensor]:

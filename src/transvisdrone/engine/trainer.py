@@ -20,7 +20,6 @@ from tqdm import tqdm
 
 from ..config import ModelConfig
 from ..errors import TransVisDroneError
-from ..loss import YoloLoss
 from ..models import build_model
 from ..weights.format import save_weights
 from ..weights.setup import InferenceSetup
@@ -28,7 +27,7 @@ from . import run_log
 from .checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from .distributed import DistInfo, mean_over_processes
 from .optim import ModelEMA, learning_rate, parameter_groups
-from .setup import build_datasets, freeze_norm_layers, initial_model, initial_state, train_loader
+from .setup import build_datasets, build_loss, freeze_norm_layers, initial_model, initial_state, train_loader
 from .train_config import TrainConfig
 from .validate import validate
 
@@ -66,10 +65,7 @@ class Trainer:
         self.amp = cfg.amp and self.device.type == "cuda"
         self.scaler = torch.amp.GradScaler("cuda", enabled=self.amp)
         self.ema = ModelEMA(self.model, cfg.ema_decay, cfg.ema_tau) if cfg.ema_decay > 0 else None
-        mcfg = self.model.cfg
-        self.loss = YoloLoss(self.model.head.anchors, mcfg.strides, mcfg.num_classes, mcfg.num_frames,
-                             cfg.data.img_size, cfg.loss, mean_over_processes if dist.distributed else None)
-        self.loss.to(self.device)
+        self.loss = build_loss(self.model, cfg, mean_over_processes if dist.distributed else None).to(self.device)
         self.start_epoch, self.first_batch, self.best_ap = 0, 0, -1.0
         self.train_seconds = 0.0  # wall time of the finished epochs, for `time_limit_h`
         self.resume_point: dict | None = None
@@ -227,15 +223,16 @@ class Trainer:
                 self.resume_point = {"epoch": epoch, "batches": i + 1, "rng": rng_state()}
             sums += parts.cpu()
             rate = (i + 1 - first_batch) * self.cfg.batch * self.model.num_frames / max(time.time() - start, 1e-9)
-            bar.set_postfix_str(f"box {sums[0] / done:.4f} obj {sums[1] / done:.4f} cls {sums[2] / done:.4f} "
-                                f"lr {lr:.2e} {rate:.1f} img/s")
+            losses = " ".join(f"{name} {value / done:.4f}" for name, value in zip(self.loss.part_names, sums,
+                                                                                  strict=True))
+            bar.set_postfix_str(f"{losses} lr {lr:.2e} {rate:.1f} img/s")
             if self._should_stop():  # the model holds the state of `resume_point`: safe to save
                 raise KeyboardInterrupt
             ready = time.time()
         means = (sums / done).tolist() if done else [None] * 3
         seconds = time.time() - start
-        return {"epoch": epoch, "train/box": means[0], "train/obj": means[1], "train/cls": means[2], "lr": lr,
-                "skipped_steps": skipped, "seconds": round(seconds, 2),
+        parts = {f"train/{name}": mean for name, mean in zip(self.loss.part_names, means, strict=True)}
+        return {"epoch": epoch, **parts, "lr": lr, "skipped_steps": skipped, "seconds": round(seconds, 2),
                 "data_wait": round(wait / max(seconds, 1e-9), 3)}
 
     def _skip_step(self, epoch: int, batch: int, bad: int) -> int:

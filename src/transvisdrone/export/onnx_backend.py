@@ -15,6 +15,7 @@ import torch
 
 from ..config import ModelConfig, from_dict
 from ..errors import ConfigError, WeightsError
+from ..inference.raw_decoding import raw_decoder
 from ..stream.caches import Ring
 from .onnx import FORMAT
 
@@ -61,7 +62,7 @@ class OnnxStreamBackend:
         folder, info = read_manifest(manifest)
         self.cfg = from_dict(ModelConfig, info["model_config"])
         self.num_frames, self.strides = self.cfg.num_frames, self.cfg.strides
-        self.anchors = torch.tensor(self.cfg.anchors).float().view(len(self.cfg.anchors), -1, 2)
+        self.decoder = raw_decoder(self.cfg)
         self.input_size = tuple(info["input_size"])
         self.np_dtype = np.float16 if info["dtype"] == "float16" else np.float32
         self.dynamic_batch = info["dynamic_batch"]

@@ -30,6 +30,7 @@ from ..models.newest_frame import BlockPlan, all_frames_block, newest_frame_bloc
 from ..models.verifier import ClipVerifier
 from .flip_tta import merge_mirrors, with_mirrors
 from .postprocess import Detections, postprocess
+from .raw_decoding import RawDecoder, raw_decoder
 from .verify import verify_clips
 
 
@@ -119,19 +120,19 @@ class AllFrames:
         return [x.view(b, t, *x.shape[1:]) for x in mixed]
 
 
-def decode(raw: list[torch.Tensor], anchors: torch.Tensor, strides: tuple[int, ...], boxes: Sequence[Letterbox],
+def decode(raw: list[torch.Tensor], decoder: RawDecoder, boxes: Sequence[Letterbox],
            settings: InferenceSettings) -> list[Detections]:
     """Raw head outputs -> detections: mirror views merged, decoded, NMS, letterbox undone.
 
     Args:
-        raw: Per level Tensor[V*N, A, H_l, W_l, 5 + C]: N scored frames (then their N mirror images
+        raw: Per level Tensor[V*N, A, H_l, W_l, K]: N scored frames (then their N mirror images
             with `settings.augment`).
-        anchors, strides: The head's, in input pixels.
+        decoder: The head's (`raw_decoding.raw_decoder`).
         boxes: The letterbox of each of the N frames.
     """
     if settings.augment:
-        raw = merge_mirrors(raw)
-    return postprocess(raw, anchors, strides, list(boxes), settings.conf, settings.iou, settings.max_detections,
+        raw = merge_mirrors(raw, decoder.mirror)
+    return postprocess(raw, decoder, list(boxes), settings.conf, settings.iou, settings.max_detections,
                        settings.classes)
 
 
@@ -160,6 +161,7 @@ class ClipRunner:
         self.temporal = temporal or NewestFrame()
         param = next(model.parameters())
         self.device, self.dtype = param.device, param.dtype
+        self.decoder = raw_decoder(model.cfg, self.device)
 
     @property
     def views(self) -> int:
@@ -184,5 +186,5 @@ class ClipRunner:
         """
         mixed = self.temporal(self.model, [x.flatten(0, 1) for x in clips])  # per level [V*B, K, C, H, W]
         raw = self.model.head([x[:, -1] for x in mixed])
-        detections = decode(raw, self.model.head.anchors, self.model.strides, boxes, self.settings)
+        detections = decode(raw, self.decoder, boxes, self.settings)
         return verify_all(self.verifier, detections, clip_images, self.settings.conf)

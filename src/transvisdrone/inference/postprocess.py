@@ -9,7 +9,8 @@ import numpy as np
 import torch
 
 from ..data.letterbox import Letterbox
-from ..ops import decode, non_max_suppression
+from ..ops import non_max_suppression
+from .raw_decoding import RawDecoder
 
 
 @dataclass
@@ -18,7 +19,8 @@ class Detections:
 
     Attributes:
         boxes_xyxy: Array[D, 4] float, original-frame pixels.
-        scores: Array[D] float in [0, 1] (objectness x class probability).
+        scores: Array[D] float in [0, 1] (objectness x class probability; the anchor-free head's
+            class probability).
         classes: Array[D] int class indices.
     """
 
@@ -30,33 +32,27 @@ class Detections:
         return len(self.scores)
 
 
-def decode_predictions(raw_levels: list[torch.Tensor], anchors: torch.Tensor,
-                       strides: tuple[int, ...]) -> torch.Tensor:
+def decode_predictions(raw_levels: list[torch.Tensor], decoder: RawDecoder) -> torch.Tensor:
     """Pre-NMS predictions in YOLOv5's inference layout, for every frame.
 
     Args:
-        raw_levels: Per level Tensor[B, T, A, H_l, W_l, 5 + C] (the model's output) or
-            Tensor[N, A, H_l, W_l, 5 + C].
-        anchors: Tensor[levels, A, 2] anchor sizes in input pixels.
-        strides: Stride per level.
+        raw_levels: Per level Tensor[B, T, A, H_l, W_l, K] (the model's output) or Tensor[N, A, H_l, W_l, K].
+        decoder: The head's (`inference.raw_decoding.raw_decoder`).
 
     Returns:
         Tensor[N, P, 5 + C] with N = B*T: `[cx, cy, w, h]` input pixels, objectness, class probabilities.
     """
-    flat = [r.flatten(0, 1) if r.dim() == 6 else r for r in raw_levels]
-    return decode(flat, anchors, strides)
+    return decoder([r.flatten(0, 1) if r.dim() == 6 else r for r in raw_levels])
 
 
-def postprocess(raw_levels: list[torch.Tensor], anchors: torch.Tensor, strides: tuple[int, ...],
-                letterboxes: list[Letterbox] | None = None, conf_threshold: float = 0.25,
-                iou_threshold: float = 0.45, max_detections: int = 300,
+def postprocess(raw_levels: list[torch.Tensor], decoder: RawDecoder, letterboxes: list[Letterbox] | None = None,
+                conf_threshold: float = 0.25, iou_threshold: float = 0.45, max_detections: int = 300,
                 classes: Collection[int] | None = None) -> list[Detections]:
     """Decode, confidence filter, class-aware NMS, and map boxes back through the letterbox.
 
     Args:
-        raw_levels: Per level raw head outputs, Tensor[N, A, H_l, W_l, 5 + C] (or [B, T, ...]).
-        anchors: Tensor[levels, A, 2] in input pixels.
-        strides: Stride per level.
+        raw_levels: Per level raw head outputs, Tensor[N, A, H_l, W_l, K] (or [B, T, ...]).
+        decoder: The head's (`inference.raw_decoding.raw_decoder`).
         letterboxes: One per image (N of them) to map boxes to original pixels; None keeps input pixels.
         conf_threshold: Minimum score.
         iou_threshold: NMS IoU threshold.
@@ -67,7 +63,7 @@ def postprocess(raw_levels: list[torch.Tensor], anchors: torch.Tensor, strides: 
     Returns:
         One `Detections` per image, in order.
     """
-    kept = non_max_suppression(decode_predictions(raw_levels, anchors, strides), conf_threshold, iou_threshold,
+    kept = non_max_suppression(decode_predictions(raw_levels, decoder), conf_threshold, iou_threshold,
                                max_detections)
     results = []
     for i, det in enumerate(kept):

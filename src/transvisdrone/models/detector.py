@@ -1,4 +1,6 @@
-"""TransVisDrone: per-frame CSPDarknet + PAN, a Video-Swin block per level, YOLOv5 head (paper Fig. 2)."""
+"""TransVisDrone: per-frame CSPDarknet + PAN, a Video-Swin block per level, YOLOv5 head (paper Fig. 2).
+
+`ModelConfig.head = "anchor_free"` swaps the YOLOv5 head for `AnchorFreeHead` (not the paper's)."""
 
 from __future__ import annotations
 
@@ -6,6 +8,7 @@ import torch
 from torch import nn
 
 from ..config import ModelConfig
+from .anchor_free_head import AnchorFreeHead
 from .backbone import CSPDarknet
 from .head import DetectHead
 from .neck import PAN
@@ -28,7 +31,7 @@ class TransVisDrone(nn.Module):
         self.temporal = nn.ModuleList(
             TemporalBlock(c, cfg.num_frames, cfg.temporal) for c in self.neck.out_channels
         ) if cfg.num_frames > 1 else None
-        self.head = DetectHead(self.neck.out_channels, cfg.num_classes, cfg.anchors, cfg.strides)
+        self.head = build_head(cfg, self.neck.out_channels)
 
     @property
     def strides(self) -> tuple[int, ...]:
@@ -52,7 +55,8 @@ class TransVisDrone(nn.Module):
                 coarsest stride in general).
 
         Returns:
-            Per level, Tensor[B, T, anchors, H_l, W_l, 5 + classes] (raw logits and offsets).
+            Per level, Tensor[B, T, A, H_l, W_l, K] (raw logits and offsets): with the YOLOv5 head
+            A anchors and K = 5 + classes, with the anchor-free head A = 1 and K = 4 * DFL_BINS + classes.
         """
         if clips.dim() != 5 or clips.shape[1] != self.num_frames or clips.shape[2] != 3:
             raise ValueError(f"expected clips of shape [B, {self.num_frames}, 3, H, W], got {list(clips.shape)}")
@@ -62,6 +66,13 @@ class TransVisDrone(nn.Module):
             raise ValueError(f"clip height and width must be multiples of {stride}, got {list(clips.shape[-2:])}")
         outs = self.head(self.mix(self.extract(clips.flatten(0, 1))))  # B*T,... per level
         return [o.view(b, t, *o.shape[1:]) for o in outs]
+
+
+def build_head(cfg: ModelConfig, in_channels: tuple[int, ...]) -> DetectHead | AnchorFreeHead:
+    """The head `cfg.head` names, on levels of `in_channels`."""
+    if cfg.head == "anchor_free":
+        return AnchorFreeHead(in_channels, cfg.num_classes, cfg.strides)
+    return DetectHead(in_channels, cfg.num_classes, cfg.anchors, cfg.strides)
 
 
 def build_model(cfg: ModelConfig) -> TransVisDrone:

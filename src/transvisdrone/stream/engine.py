@@ -22,6 +22,7 @@ from ..errors import ConfigError, DataError
 from ..inference.clip_runner import InferenceSettings, decode, frame_to_tensor, verify_all
 from ..inference.flip_tta import with_mirrors
 from ..inference.postprocess import Detections
+from ..inference.raw_decoding import RawDecoder, raw_decoder
 from ..inference.stage_timer import STAGES, StageTimer
 from ..models import TransVisDrone
 from ..models.verifier import ClipVerifier
@@ -38,7 +39,7 @@ class StreamBackend(Protocol):
 
     num_frames: int
     strides: tuple[int, ...]
-    anchors: torch.Tensor
+    decoder: RawDecoder
     device: torch.device
     dtype: torch.dtype
     input_size: tuple[int, int] | None  # fixed network input (exported graphs), None = any
@@ -69,7 +70,8 @@ class TorchStreamBackend:
         self.model = model.eval()
         param = next(model.parameters())
         self.device, self.dtype = param.device, param.dtype
-        self.num_frames, self.strides, self.anchors = model.num_frames, model.strides, model.head.anchors
+        self.num_frames, self.strides = model.num_frames, model.strides
+        self.decoder = raw_decoder(model.cfg, self.device)
         cache = LayerLevelCache if cache_layers else ExactLevelCache
         self.levels = [cache(block, stride) for block in model.temporal] if model.temporal is not None else []
 
@@ -187,7 +189,7 @@ class StreamingDetector:
         with self.timer.stage("head"):
             raw = self.backend.head(feats)
         with self.timer.stage("nms"):
-            results = decode(raw, self.backend.anchors, self.backend.strides, boxes, self.settings)
+            results = decode(raw, self.backend.decoder, boxes, self.settings)
         if self.verifier is None:
             return results
         with self.timer.stage("verify"):
