@@ -41,6 +41,24 @@ def test_cli_run_writes_every_output(synth_yaml, tmp_path, capsys):
     assert "val AP50" in capsys.readouterr().out
 
 
+def test_cli_run_trains_the_anchor_free_head_from_a_recipe(synth_yaml, tmp_path, capsys):
+    recipe = tmp_path / "recipe.yaml"
+    recipe.write_text("workers: 0\nwarmup_min_iters: 2\nlr0: 0.003\nmodel: {width_multiple: 0.125, head: anchor_free}\n"
+                      "data: {cache_dir: null}\nloss: {anchor_free: {topk: 8}}\n")
+    out = tmp_path / "run"
+    assert main(["train", "--data", str(synth_yaml), "--model", "n", "--frames", "2", "--img", "64", "--epochs",
+                 "1", "--batch", "4", "--config", str(recipe), "--out", str(out)]) == 0
+    printed = capsys.readouterr()
+    assert "anchors:" not in printed.out  # no anchors to refit
+    row = next(csv.DictReader((out / "results.csv").open()))
+    assert row["train/obj"] == "" and all(math.isfinite(float(row[k])) for k in ("train/box", "train/cls", "train/dfl"))
+    assert float(row["train/cls"]) > 0 and row["val/ap50"] != ""
+    model = model_from_weights(out / "best.safetensors")
+    assert model.cfg.head == "anchor_free" and model.cfg.num_frames == 2
+    assert load_train_config(out / "config.yaml", {}).loss.anchor_free.topk == 8
+    assert (out / "results.png").is_file()
+
+
 def test_resumed_run_equals_an_uninterrupted_one(synth_yaml, tmp_path):
     train(synth_yaml, tmp_path / "straight", epochs=2)
     train(synth_yaml, tmp_path / "split", epochs=2, stop_after=1)

@@ -113,3 +113,22 @@ def test_the_verifier_rescores_the_onnxruntime_stream_as_the_pytorch_one(exporte
     for g, r, a in zip(got, ref, alone, strict=True):
         np.testing.assert_allclose(np.sort(g.scores), np.sort(r.scores), atol=1e-4)
         assert len(g) <= len(a) and (g.scores.max(initial=0) <= a.scores.max(initial=0) + 1e-6)
+
+
+def test_anchor_free_export_matches_pytorch_and_streams_the_same_detections(tmp_path):
+    from transvisdrone.export.onnx_backend import OnnxStreamBackend
+
+    torch.manual_seed(0)
+    model = build_model(ModelConfig.preset("n", num_frames=3, width_multiple=0.125, head="anchor_free")).eval()
+    manifest = export_onnx(model, tmp_path, name="free", img_size=64)
+    info = json.loads(manifest.read_text())
+    assert info["model_config"]["head"] == "anchor_free" and max(info["max_abs_error"].values()) < 1e-4
+    rng = np.random.default_rng(0)
+    frames = [rng.integers(0, 255, (48, 64, 3), dtype=np.uint8) for _ in range(4)]
+    ref = StreamingDetector.from_model(model, img_size=64, square=True, conf=0.005).predict(frames)
+    got = StreamingDetector(OnnxStreamBackend(manifest), conf=0.005).predict(frames)
+    assert sum(len(d) for d in got) > 0
+    for g, r in zip(got, ref, strict=True):
+        np.testing.assert_allclose(np.sort(g.scores), np.sort(r.scores), atol=1e-4)
+        distance = np.abs(g.boxes_xyxy[:, None] - r.boxes_xyxy[None]).max(axis=2)  # every box has a twin
+        assert distance.min(axis=1).max() < 1e-2 and distance.min(axis=0).max() < 1e-2

@@ -6,11 +6,13 @@ import pytest
 import torch
 
 from transvisdrone.api import Detector
+from transvisdrone.config import ModelConfig
 from transvisdrone.data.dataset_yaml import load_dataset_spec
 from transvisdrone.data.sources import load_split
 from transvisdrone.engine.evaluation import detect_video, eval_settings
 from transvisdrone.errors import ConfigError
 from transvisdrone.inference.flip_tta import merge_mirrors, mirror_raw
+from transvisdrone.models import build_model
 from transvisdrone.ops import decode_level
 from transvisdrone.stream.engine import StreamingDetector
 from transvisdrone.weights.format import shipped_weights
@@ -54,8 +56,22 @@ def test_augmented_detections_are_mirror_equivariant_where_plain_ones_are_not(sy
                for a, b in zip(plain, plain_of_mirrors, strict=True))
 
 
-def test_streaming_and_cached_evaluation_equal_the_clip_model_with_augment(synth_yaml, confident_model):
-    model = confident_model
+def confident_anchor_free_model() -> torch.nn.Module:
+    """A tiny fresh T = 3 anchor-free model with its predictions scaled: a few detections per frame."""
+    torch.manual_seed(0)
+    model = build_model(ModelConfig.preset("n", num_frames=3, width_multiple=0.125, head="anchor_free")).eval()
+    with torch.no_grad():
+        for conv in model.head.box_preds:
+            conv.weight.mul_(30)
+        for conv in model.head.cls_preds:
+            conv.weight.mul_(300)
+            conv.bias.fill_(-0.5)  # from the prior (-4 to -7) to where a few cells pass conf 0.25
+    return model
+
+
+@pytest.mark.parametrize("head", ["yolov5", "anchor_free"])
+def test_streaming_and_cached_evaluation_equal_the_clip_model_with_augment(synth_yaml, confident_model, head):
+    model = confident_model if head == "yolov5" else confident_anchor_free_model()
     video = load_split(load_dataset_spec(synth_yaml), "val")[0]
     images = [video.frame(i) for i in range(8)]
     expected = Detector(model).predict(images, img_size=128, conf=0.25, augment=True)

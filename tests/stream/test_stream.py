@@ -16,13 +16,14 @@ from transvisdrone.stream.caches import Ring
 from transvisdrone.stream.engine import StreamingDetector
 
 
-def sharp_model(num_frames: int, **temporal) -> torch.nn.Module:
+def sharp_model(num_frames: int, head: str = "yolov5", **temporal) -> torch.nn.Module:
     """A tiny model whose temporal blocks matter: peaky attention and a strong position bias.
 
     Freshly initialised blocks are nearly the identity, so a wrong frame order would go unseen.
     """
     torch.manual_seed(0)
-    cfg = ModelConfig.preset("n", num_frames=num_frames, width_multiple=0.125, temporal=TemporalConfig(**temporal))
+    cfg = ModelConfig.preset("n", num_frames=num_frames, width_multiple=0.125, head=head,
+                             temporal=TemporalConfig(**temporal))
     model = build_model(cfg).eval()
     with torch.no_grad():
         for block in model.temporal or []:
@@ -72,6 +73,23 @@ def test_streaming_equals_clip_model(num_frames, causal):
     assert max_error(engine_raw(StreamingDetector.from_model(model, img_size=128), frames), ref) < 1e-4
     if num_frames > 1:  # the check has teeth: the clip of another frame differs by far more
         assert max_error(ref[1:], ref[:-1]) > 1e-3
+
+
+@pytest.mark.parametrize("num_frames", [1, 3])
+def test_anchor_free_streaming_equals_clip_model_and_detector_predict(num_frames):
+    model = sharp_model(num_frames, head="anchor_free")
+    frames = random_frames(num_frames + 3)
+    ref = clip_reference(model, frames)
+    assert max_error(engine_raw(StreamingDetector.from_model(model, img_size=128), frames), ref) < 1e-4
+    if num_frames > 1:
+        assert max_error(ref[1:], ref[:-1]) > 1e-3
+    expected = Detector(model).predict(frames, img_size=128, conf=0.005)
+    got = StreamingDetector.from_model(model, img_size=128, conf=0.005).predict(frames)
+    assert [len(d) for d in got] == [len(d) for d in expected] and sum(len(d) for d in got) > 0
+    for g, e in zip(got, expected, strict=True):
+        distance = np.abs(g.boxes_xyxy[:, None] - e.boxes_xyxy[None]).max(axis=2)  # D,D
+        assert distance.min(axis=1).max() < 1e-2 and distance.min(axis=0).max() < 1e-2
+        np.testing.assert_allclose(np.sort(g.scores), np.sort(e.scores), atol=1e-4)
 
 
 def test_streaming_equals_clip_model_with_reduced_temporal_width():

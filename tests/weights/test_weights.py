@@ -78,3 +78,28 @@ def test_bad_config_metadata_is_named(tmp_path):
     save_file({"x": torch.zeros(1)}, str(path), metadata=meta)
     with pytest.raises(WeightsError, match="invalid model_config"):
         load_weights(path)
+
+
+def test_anchor_free_weights_round_trip_and_refuse_a_config_of_another_head(tmp_path):
+    from safetensors import safe_open
+
+    torch.manual_seed(2)
+    model = build_model(tiny(num_frames=2, head="anchor_free")).eval()
+    path = tmp_path / "free.safetensors"
+    save_weights(model, path)
+    with safe_open(str(path), framework="pt") as f:
+        stored = json.loads(f.metadata()["model_config"])
+        tensors = {k: f.get_tensor(k) for k in f.keys()}
+    assert stored["head"] == "anchor_free"
+    det = Detector.from_weights(path)
+    assert det.cfg == model.cfg
+    clip = torch.rand(1, 2, 3, 64, 64)
+    with torch.no_grad():
+        for a, b in zip(model(clip), det.model(clip), strict=True):
+            torch.testing.assert_close(a, b, atol=0, rtol=0)
+    for head, error in (("yolov5", "tensors do not match the stored config"), ("anchorfree", "head must be one of")):
+        liar = tmp_path / f"{head}.safetensors"
+        meta = {"format": "transvisdrone-weights", "model_config": json.dumps({**stored, "head": head})}
+        save_file(tensors, str(liar), metadata=meta)
+        with pytest.raises(WeightsError, match=error):
+            load_weights(liar)
