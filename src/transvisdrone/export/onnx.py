@@ -2,12 +2,14 @@
 
 Files written to the output folder, for a model named NAME:
 
-- `NAME.clip.onnx`: clips Tensor[B, T, 3, H, W] -> per level raw Tensor[B, T, A, H_l, W_l, 5 + C].
+- `NAME.clip.onnx`: clips Tensor[B, T, 3, H, W] -> per level raw Tensor[B, T, A, H_l, W_l, K] (the
+  head's layout, `TransVisDrone.forward`: A = 3 anchors and K = 5 + C for YOLOv5's head, A = 1 and
+  K = 4 * DFL_BINS + C for the anchor-free one).
 - `NAME.frame.onnx`: backbone + neck, frames Tensor[N, 3, H, W] -> per level features
   Tensor[N, C_l, H_l, W_l].
 - `NAME.temporal.onnx`: temporal blocks + head for the newest frame, per level the features of
   the last T frames Tensor[B, T, C_l, H_l, W_l] (oldest first) -> per level raw
-  Tensor[B, A, H_l, W_l, 5 + C].
+  Tensor[B, A, H_l, W_l, K].
 - `NAME.onnx.json`: the manifest `export.onnx_backend.OnnxStreamBackend` reads (model config, input
   size, dtype, file and tensor names, the errors measured at export).
 
