@@ -30,6 +30,10 @@ def test_info_text_and_weights(tmp_path, capsys):
     assert main(["info", "--weights", str(path), "--img", "64"]) == 0
     out = capsys.readouterr().out
     assert "TransVisDrone-n  T=3" in out and "parameters:" in out and "GFLOPs per frame at 64x64" in out
+    assert "anchor-free" not in out
+    save_weights(build_model(ModelConfig.preset("n", num_frames=1, width_multiple=0.125, head="anchor_free")), path)
+    assert main(["info", "--weights", str(path), "--img", "64"]) == 0
+    assert "T=1  classes=1  levels=3  anchor-free head" in capsys.readouterr().out
 
 
 def test_gflops_grow_with_the_temporal_blocks(capsys):

@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(report, indent=2))
         return 0
     print(f"TransVisDrone-{cfg.scale}  T={cfg.num_frames}  classes={cfg.num_classes}  levels={cfg.num_levels}"
-          f"{'  causal' if cfg.temporal.causal else ''}")
+          f"{'  causal' if cfg.temporal.causal else ''}{'  anchor-free head' if cfg.head == 'anchor_free' else ''}")
     print(f"parameters: {params:,} (temporal blocks {temporal_params:,})")
     parts = ", ".join(f"{k} {v:.2f}" for k, v in report["gflops_per_frame_by_part"].items())
     print(f"GFLOPs per frame at {args.img}x{args.img}: {flops['total']:.2f} ({parts})")
