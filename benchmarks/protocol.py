@@ -1,0 +1,160 @@
+"""The three-way protocol: score detectors densely on the validation or test split of the Svanström
+development half, keep one JSON row per (split, detector), count how often the test split was looked at,
+and print the table of RESULTS.md.
+
+The split is `configs/svanstrom-3way.yaml` (`python tools/make_svanstrom_yaml.py --three-way`): train
+237 videos; validation 133 (60 with drones); test 90 (30 with drones), the test blocks chosen by id before
+any result on them was seen. Choices (recipes, thresholds, fusion, soups) are made on `val`; `test` is
+scored once per candidate for shipping, and every such scoring is logged in `benchmarks/protocol/test_looks.csv`.
+
+Rows come from predictions files written by `transvisdrone val --out DIR` (DIR/predictions.json) or by
+`benchmarks/peer_yolov8.py predict --out FILE`, both on every 4th frame (the Dogfight protocol), drone
+and confuser videos together; all rows are scored by the same code (`ablation.score`): AP50 (11-point and
+COCO 101-point), P / R at best F1, false alarms per confuser frame at confidence 0.25, AP50 per camera and
+recall by box size.
+
+    transvisdrone val --data configs/svanstrom-3way.yaml --split val --every 4 --cache-max-side 320 \\
+        --threads 2 --out runs/protocol/shipped-val
+    python benchmarks/protocol.py score shipped runs/protocol/shipped-val/predictions.json --split val \\
+        --budget "181 min, 2 cores (5 stages + verifier)"
+    python benchmarks/protocol.py table --split val
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import hashlib
+import json
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from ablation import FPPI_CONF, score  # noqa: E402
+
+from transvisdrone.metrics.predictions_file import read_predictions_file  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "configs" / "svanstrom-3way.yaml"
+RESULTS = ROOT / "benchmarks" / "protocol"
+SPLITS = ("val", "test", "camera-shift-val", "camera-shift-test")
+
+
+def file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def check_split(predictions: list, split: str) -> None:
+    """Refuse a predictions file whose videos are not all of `split` of the three-way YAML (a camera-shift
+    split has the same video names as the split it was built from)."""
+    base = split.removeprefix("camera-shift-")
+    names = {Path(v).with_suffix("").as_posix() for v in yaml.safe_load(DATA.read_text())[base]}
+    stray = sorted({p.video for p in predictions} - names)
+    if stray:
+        raise SystemExit(f"predictions hold {len(stray)} video(s) outside split {base!r} of {DATA.name}, "
+                         f"e.g. {stray[0]!r}")
+
+
+def log_test_look(results: Path, name: str, split: str, sha: str) -> int:
+    """Append one line to the test-look log under `results`; returns how many times `split` has now been
+    scored."""
+    log = results / "test_looks.csv"
+    new = not log.is_file()
+    log.parent.mkdir(parents=True, exist_ok=True)
+    with open(log, "a", newline="") as f:
+        writer = csv.writer(f)
+        if new:
+            writer.writerow(["utc", "split", "row", "predictions_sha256"])
+        writer.writerow([time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), split, name, sha])
+    return test_looks(results, split)
+
+
+def test_looks(results: Path, split: str) -> int:
+    """How many times `split` was scored, by the log under `results`."""
+    log = results / "test_looks.csv"
+    if not log.is_file():
+        return 0
+    with open(log, newline="") as f:
+        return sum(row["split"] == split for row in csv.DictReader(f))
+
+
+def score_command(args: argparse.Namespace) -> None:
+    """`score`: one row from a predictions file."""
+    path = Path(args.predictions)
+    contents = read_predictions_file(path)
+    check_split(contents.predictions, args.split)
+    row = {"row": args.name, "split": args.split, "budget": args.budget, "notes": args.notes,
+           "predictions": str(path), "predictions_sha256": file_sha256(path),
+           **score(contents.truths, contents.predictions)}
+    out = args.results / args.split / f"{args.name}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(row, indent=1))
+    if args.split.endswith("test"):
+        looks = log_test_look(args.results, args.name, args.split, row["predictions_sha256"])
+        print(f"{args.split} has now been scored {looks} time(s) ({args.results / 'test_looks.csv'})")
+    print(format_table({args.name: row}))
+    print(f"row: {out}")
+
+
+def _fmt(value: object, digits: int = 3) -> str:
+    return "–" if value is None else f"{value:.{digits}f}" if isinstance(value, float) else str(value)
+
+
+def format_table(rows: dict[str, dict]) -> str:
+    """Markdown table of rows (name -> row) of one split."""
+    bins = list(next(iter(rows.values()))["recall_by_size"])
+    head = ("| detector | budget | AP50 (COCO) | AP50 (11-pt) | P | R | FPPI confusers @" f"{FPPI_CONF}"
+            " | AP50 ir | AP50 visible | " + " | ".join(f"R {b} px" for b in bins) + " | frames | boxes |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for name, r in rows.items():
+        cams = r["ap50_by_camera"]
+        cells = [name, r.get("budget") or "–", _fmt(r["ap50_coco"]), _fmt(r["ap50"]), _fmt(r["precision"]),
+                 _fmt(r["recall"]), _fmt(r["fppi_confusers"], 4), _fmt(cams.get("ir")), _fmt(cams.get("visible"))]
+        cells += [_fmt(r["recall_by_size"][b]) for b in bins] + [r["scored_frames"], r["targets"]]
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+    return "\n".join(lines)
+
+
+def table_command(args: argparse.Namespace) -> None:
+    """`table`: every row of a split, in `--order` first."""
+    folder = args.results / args.split
+    rows = {p.stem: json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))}
+    if not rows:
+        raise SystemExit(f"no rows under {folder}")
+    ordered = [n for n in args.order if n in rows] + [n for n in rows if n not in args.order]
+    print(format_table({n: rows[n] for n in ordered}))
+    if args.split.endswith("test"):
+        print(f"\n{args.split} scored {test_looks(args.results, args.split)} time(s) in all "
+              f"({args.results / 'test_looks.csv'}).")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("score", help="one row from a predictions file")
+    s.add_argument("name", help="row name (e.g. shipped, yolov8n-60min)")
+    s.add_argument("predictions", help="predictions.json of `transvisdrone val` or of peer_yolov8.py predict")
+    s.add_argument("--split", choices=SPLITS, required=True)
+    s.add_argument("--budget", default="", help="training budget, in words (minutes, cores, epochs)")
+    s.add_argument("--notes", default="")
+    s.add_argument("--results", type=Path, default=RESULTS, help="rows folder (default benchmarks/protocol)")
+    s.set_defaults(func=score_command)
+    t = sub.add_parser("table", help="the Markdown table of a split's rows")
+    t.add_argument("--split", choices=SPLITS, default="val")
+    t.add_argument("--order", nargs="*", default=[])
+    t.add_argument("--results", type=Path, default=RESULTS, help="rows folder (default benchmarks/protocol)")
+    t.set_defaults(func=table_command)
+    args = parser.parse_args(argv)
+    args.func(args)
+
+
+if __name__ == "__main__":
+    main()

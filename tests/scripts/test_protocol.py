@@ -1,0 +1,68 @@
+"""The three-way protocol's scoring rows, split check and test-look log (benchmarks/protocol.py)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from test_svanstrom_benchmark import load_script
+
+from transvisdrone.metrics.frames import FramePredictions, FrameTruth
+from transvisdrone.metrics.predictions_file import write_predictions_file
+
+ROOT = Path(__file__).resolve().parents[2]
+DATA = ROOT / "configs" / "svanstrom-3way.yaml"
+
+
+@pytest.fixture(scope="module")
+def protocol():
+    return load_script(ROOT / "benchmarks" / "protocol.py")
+
+
+def video_names(split: str) -> tuple[str, str]:
+    """A drone video and a confuser video of `split`, as predictions files name them."""
+    names = [Path(v).with_suffix("").as_posix() for v in yaml.safe_load(DATA.read_text())[split]]
+    return next(n for n in names if "DRONE" in n), next(n for n in names if "DRONE" not in n)
+
+
+def predictions_file(path: Path, drone: str, confuser: str) -> Path:
+    """Four drone frames found exactly, and one false alarm at 0.9 on each of two confuser frames."""
+    box = np.array([[10.0, 10.0, 30.0, 30.0]], dtype=np.float32)
+    one, none = np.zeros(1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    truths = [FrameTruth(drone, f, box, one) for f in range(0, 16, 4)]
+    truths += [FrameTruth(confuser, f, np.zeros((0, 4), np.float32), none) for f in (0, 4)]
+    predictions = [FramePredictions(drone, f, box, np.array([0.8]), one) for f in range(0, 16, 4)]
+    predictions += [FramePredictions(confuser, f, box + 100, np.array([0.9]), one) for f in (0, 4)]
+    return write_predictions_file(path, truths, predictions, {drone: 30.0, confuser: 30.0})
+
+
+def test_a_row_holds_the_scores_of_its_predictions(protocol, tmp_path: Path) -> None:
+    path = predictions_file(tmp_path / "p.json", *video_names("val"))
+    protocol.main(["score", "mine", str(path), "--split", "val", "--budget", "60 min", "--results", str(tmp_path)])
+    row = json.loads((tmp_path / "val" / "mine.json").read_text())
+    assert row["split"] == "val" and row["budget"] == "60 min"
+    assert row["scored_frames"] == 6 and row["targets"] == 4
+    assert row["recall"] == pytest.approx(1.0)
+    assert row["fppi_confusers"] == pytest.approx(1.0)  # one detection >= 0.25 on each confuser frame
+    assert row["ap50_coco"] < 1.0  # the false alarms outrank every true detection
+    assert not (tmp_path / "test_looks.csv").exists()  # val is not logged
+
+
+def test_every_scoring_of_the_test_split_is_counted(protocol, tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    path = predictions_file(tmp_path / "p.json", *video_names("test"))
+    for name in ("a", "b", "a"):
+        protocol.main(["score", name, str(path), "--split", "test", "--results", str(tmp_path)])
+    assert "scored 3 time(s)" in capsys.readouterr().out
+    assert protocol.test_looks(tmp_path, "test") == 3 and protocol.test_looks(tmp_path, "val") == 0
+    protocol.main(["table", "--split", "test", "--results", str(tmp_path)])
+    table = capsys.readouterr().out
+    assert "| a |" in table and "| b |" in table and "test scored 3 time(s)" in table
+
+
+def test_predictions_of_another_split_are_refused(protocol, tmp_path: Path) -> None:
+    path = predictions_file(tmp_path / "p.json", *video_names("val"))
+    with pytest.raises(SystemExit, match="outside split 'test'"):
+        protocol.main(["score", "mine", str(path), "--split", "test", "--results", str(tmp_path)])
+    assert not (tmp_path / "test_looks.csv").exists()
