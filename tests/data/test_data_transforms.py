@@ -162,3 +162,40 @@ def test_defaults_follow_the_reference_recipe_and_are_checked() -> None:
         DataConfig.from_dict({"augment": {"mosiac": 0.5}})
     with pytest.raises(ConfigError, match="multiple of 32"):
         DataConfig(img_size=100)
+
+
+def test_polarity_inverts_grey_frames_only_and_keeps_the_boxes() -> None:
+    clip = _square_clip([[10, 20, 30, 40]])
+    inverted = FrameParams(np.eye(3), (1.0, 1.0, 1.0), 0, False, (), invert=True)
+    image, boxes, _ = apply_frame_params(clip.frames[0], clip.boxes[0], clip.classes[0], inverted, SIZE)
+    assert np.array_equal(image, 255 - clip.frames[0]) and boxes.tolist() == [[10, 20, 30, 40]]
+    colour = clip.frames[0].copy()
+    colour[..., 2] = 200  # not grey: a visible camera's frame has no polarity to invert
+    image, _, _ = apply_frame_params(colour, clip.boxes[0], clip.classes[0], inverted, SIZE)
+    assert np.array_equal(image, colour)
+
+
+def test_gamma_is_a_monotone_curve_that_keeps_black_and_white() -> None:
+    ramp = np.repeat(np.arange(256, dtype=np.uint8)[None, :, None], 3, axis=2)[:, :SIZE].repeat(SIZE, axis=0)
+    for gamma, darker in ((2.0, True), (0.5, False)):
+        params = FrameParams(np.eye(3), (1.0, 1.0, 1.0), 0, False, (), gamma=gamma)
+        image, _, _ = apply_frame_params(ramp, np.zeros((0, 4), np.float32), np.zeros(0, np.int64), params, SIZE)
+        row = image[0, :, 0].astype(int)
+        assert (np.diff(row) >= 0).all() and row[0] == 0
+        assert (row[1:-1] < ramp[0, 1:-1, 0]).all() if darker else (row[1:-1] > ramp[0, 1:-1, 0]).all()
+
+
+def test_sensor_tone_draws_only_when_enabled() -> None:
+    """Recipes without gamma or inversion keep the random sequence they had before the options existed."""
+    from transvisdrone.data.transforms import draw_frame_params
+
+    plain, rng_plain, rng_tone = AugmentConfig(), np.random.default_rng(3), np.random.default_rng(3)
+    first = draw_frame_params(plain, rng_plain, (SIZE, SIZE), SIZE)
+    assert (first.gamma, first.invert) == (1.0, False)
+    toned = draw_frame_params(AugmentConfig(gamma=0.5, invert=1.0), rng_tone, (SIZE, SIZE), SIZE)
+    assert np.array_equal(first.warp, toned.warp) and toned.invert and 2 ** -0.5 <= toned.gamma <= 2 ** 0.5
+    assert rng_plain.random() != rng_tone.random()  # the enabled options took draws of their own
+    with pytest.raises(ConfigError, match="augment.invert is a probability"):
+        AugmentConfig(invert=2.0)
+    with pytest.raises(ConfigError, match="augment.gamma must be >= 0"):
+        AugmentConfig(gamma=-1.0)

@@ -45,6 +45,10 @@ class AugmentConfig:
         blur_kernel: Largest blur kernel, px.
         cutout: Probability of cutting out random rectangles (same place on every frame).
         cutout_max_boxes: Largest number of cutout rectangles.
+        invert: Probability of inverting a grey (thermal) clip's intensities, white-hot to black-hot;
+            colour frames are left as they are.
+        gamma: Gamma range: intensities v -> 255 (v / 255) ** g with log2 g uniform in +-gamma
+            (another sensor's contrast curve).
     """
 
     consistent: bool = True
@@ -62,13 +66,15 @@ class AugmentConfig:
     blur_kernel: int = 7
     cutout: float = 0.0
     cutout_max_boxes: int = 4
+    invert: float = 0.0
+    gamma: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("mosaic", "flip_lr", "blur", "cutout"):
+        for name in ("mosaic", "flip_lr", "blur", "cutout", "invert"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise ConfigError(f"augment.{name} is a probability in [0, 1], got {value}")
-        for name in ("degrees", "translate", "scale", "shear", "perspective", "hsv_h", "hsv_s", "hsv_v"):
+        for name in ("degrees", "translate", "scale", "shear", "perspective", "hsv_h", "hsv_s", "hsv_v", "gamma"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"augment.{name} must be >= 0, got {getattr(self, name)}")
         if self.scale >= 1:

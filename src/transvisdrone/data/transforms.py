@@ -2,9 +2,9 @@
 every frame, so the motion between frames survives augmentation. With `consistent=False` every
 frame gets its own draw (the ablation of the paper's Table VI).
 
-Per frame, in order: random perspective/affine warp onto the output square, HSV gains, box blur,
-horizontal flip, cutout. Boxes follow the pixels, are clipped to the output, and a box that
-becomes degenerate in a frame is dropped in that frame only.
+Per frame, in order: random perspective/affine warp onto the output square, HSV gains, gamma,
+polarity inversion (grey frames only), box blur, horizontal flip, cutout. Boxes follow the pixels,
+are clipped to the output, and a box that becomes degenerate in a frame is dropped in that frame only.
 """
 
 from __future__ import annotations
@@ -30,6 +30,8 @@ class FrameParams:
         blur_kernel: Box-blur kernel side in px; 0 = no blur.
         flip: Mirror left-right.
         cutouts: Rectangles (x1, y1, x2, y2, grey level) painted over the output, px.
+        gamma: Exponent of the intensity curve v -> 255 (v / 255) ** gamma; 1 = unchanged.
+        invert: Invert the intensities if the frame is grey (a thermal camera's other polarity).
     """
 
     warp: np.ndarray
@@ -37,6 +39,8 @@ class FrameParams:
     blur_kernel: int
     flip: bool
     cutouts: tuple[tuple[int, int, int, int, int], ...]
+    gamma: float = 1.0
+    invert: bool = False
 
 
 def warp_matrix(
@@ -79,7 +83,10 @@ def draw_frame_params(
             w, h = (int(size * rng.uniform(0.03, 0.25)) for _ in range(2))
             x, y = int(rng.integers(0, size - w + 1)), int(rng.integers(0, size - h + 1))
             cutouts.append((x, y, x + w, y + h, int(rng.integers(64, 192))))
-    return FrameParams(warp, gains, blur, flip, tuple(cutouts))
+    # drawn only when enabled, so that recipes without them keep their random sequence
+    gamma = float(2.0 ** rng.uniform(-cfg.gamma, cfg.gamma)) if cfg.gamma else 1.0
+    invert = bool(rng.random() < cfg.invert) if cfg.invert else False
+    return FrameParams(warp, gains, blur, flip, tuple(cutouts), gamma, invert)
 
 
 def warp_boxes(boxes: np.ndarray, matrix: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
@@ -115,6 +122,17 @@ def _hsv(image: np.ndarray, gains: tuple[float, float, float]) -> np.ndarray:
     return cv2.cvtColor(merged, cv2.COLOR_HSV2BGR)
 
 
+def _sensor_tone(image: np.ndarray, gamma: float, invert: bool) -> np.ndarray:
+    """Another sensor's intensity curve: Array[H, W, 3] uint8 through v -> 255 (v / 255) ** gamma, then
+    inverted when `invert` and the frame is grey (all channels equal)."""
+    if gamma != 1.0:
+        lut = (255.0 * (np.arange(256) / 255.0) ** gamma).round().clip(0, 255).astype(np.uint8)
+        image = cv2.LUT(image, lut)
+    if invert and np.array_equal(image[..., 0], image[..., 1]) and np.array_equal(image[..., 0], image[..., 2]):
+        image = 255 - image
+    return image
+
+
 def _cut(boxes: np.ndarray, cutouts: tuple[tuple[int, int, int, int, int], ...]) -> np.ndarray:
     """Which boxes stay visible: at most 60 % of a box may be covered by any one cutout."""
     keep = np.ones(len(boxes), bool)
@@ -144,6 +162,7 @@ def apply_frame_params(
         kept_boxes, kept = warp_boxes(boxes, params.warp, size)
     boxes, classes = kept_boxes, classes[kept]
     image = _hsv(image, params.hsv_gains)
+    image = _sensor_tone(image, params.gamma, params.invert)
     if params.blur_kernel:
         image = cv2.blur(image, (params.blur_kernel, params.blur_kernel))
     if params.flip:
