@@ -111,7 +111,8 @@ def format_table(rows: dict[str, dict]) -> str:
     """Markdown table of rows (name -> row) of one split."""
     bins = list(next(iter(rows.values()))["recall_by_size"])
     head = ("| detector | budget | AP50 (COCO) | AP50 (11-pt) | P | R | FPPI confusers @" f"{FPPI_CONF}"
-            " | AP50 ir (11-pt) | AP50 visible (11-pt) | " + " | ".join(f"R {b} px" for b in bins) + " | frames | boxes |")
+            " | AP50 ir (11-pt) | AP50 visible (11-pt) | " + " | ".join(f"R {b} px" for b in bins)
+            + " | frames | boxes |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for name, r in rows.items():
         cams = r["ap50_by_camera"]
