@@ -68,6 +68,8 @@ def _evaluate(args: argparse.Namespace
 
     if args.data is None:
         raise ConfigError("val needs --data (or --predictions FILE to re-score)")
+    if args.no_cache and args.cache_max_side:
+        raise ConfigError("--no-cache decodes full-size frames; it cannot be combined with --cache-max-side")
     args.weights = weights_or_shipped(args.weights)
     spec = load_dataset_spec(args.data)
     if args.split not in spec.splits:
@@ -75,8 +77,6 @@ def _evaluate(args: argparse.Namespace
     verifier = chosen_verifier(args.weights, inference_setup(args.weights), verifier_choice(args))
     detector = Detector.from_weights(args.weights, args.device, verifier or False)
     args.img = detector.setup.input_size(args.img)
-    if args.no_cache and args.cache_max_side:
-        raise ConfigError("--no-cache decodes full-size frames; it cannot be combined with --cache-max-side")
     cache_dir = None if args.no_cache else args.cache_dir
     videos = load_split(spec, args.split, cache_dir, cache_max_side=args.cache_max_side)
     settings = eval_settings(img_size=args.img, conf=args.conf, iou=args.iou, batch_size=args.batch,
