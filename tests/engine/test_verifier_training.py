@@ -13,6 +13,7 @@ from transvisdrone.cli import main
 from transvisdrone.config import ModelConfig
 from transvisdrone.engine.verifier_training import (
     CropSet,
+    augment,
     crop_probabilities,
     fit_verifier,
     jittered,
@@ -57,6 +58,25 @@ def test_fitting_separates_drones_from_the_rest() -> None:
         fit_verifier(crops, VerifierConfig(num_frames=3, size=16), epochs=1, progress=False)
     with pytest.raises(DataError, match="drones and non-drones"):
         fit_verifier(crops.subset(crops.labels), VerifierConfig(num_frames=2, size=16), epochs=1, progress=False)
+
+
+def test_sensor_augmentation_inverts_grey_clips_only_and_is_off_by_default() -> None:
+    grey = torch.full((64, 2, 3, 4, 4), 0.2)
+    colour = torch.full((64, 2, 3, 4, 4), 0.2)
+    colour[:, :, 2] = 0.6
+    crops = torch.cat([grey, colour])
+    default = augment(crops, torch.Generator().manual_seed(0))
+    assert torch.equal(default, augment(crops, torch.Generator().manual_seed(0), invert=0.0, gamma=0.0))
+    inverted = augment(crops, torch.Generator().manual_seed(0), invert=1.0)
+    # brightness gain/bias move a clip's mean by at most 0.3 * x + 0.1: 0.2 stays below 0.36, 0.8 above 0.46
+    grey_means = inverted[:64, :, 0].mean((1, 2, 3))
+    assert (grey_means > 0.46).all() and (default[:64, :, 0].mean((1, 2, 3)) < 0.36).all()
+    assert (inverted[64:, :, 2] > inverted[64:, :, 0]).all()  # colour clips keep their order of channels
+    half = augment(crops, torch.Generator().manual_seed(0), invert=0.5)[:64, :, 0].mean((1, 2, 3))
+    assert 10 < int((half > 0.46).sum()) < 54
+    toned = augment(grey, torch.Generator().manual_seed(0), gamma=1.0)
+    assert toned.min() >= 0 and toned.max() <= 1
+    assert not torch.allclose(toned, augment(grey, torch.Generator().manual_seed(0)))
 
 
 def test_crop_sets_round_trip_and_bad_files_are_named(tmp_path: Path) -> None:

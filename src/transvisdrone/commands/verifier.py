@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..data.config import default_cache_dir
 from ..errors import ConfigError
-from .options import device, img_size, non_negative_int, positive_int, probability
+from .options import device, img_size, non_negative_float, non_negative_int, positive_int, probability
 from .threads_args import add_threads_argument, apply_threads
 
 
@@ -39,6 +39,10 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     train.add_argument("--epochs", type=positive_int, default=10)
     train.add_argument("--batch", type=positive_int, default=128)
     train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--invert", type=probability, default=0.0,
+                       help="share of grey (thermal) crop clips inverted, the other polarity (default 0)")
+    train.add_argument("--gamma", type=non_negative_float, default=0.0,
+                       help="tone-curve augmentation x -> x ** g, log2 g uniform in +-GAMMA (default 0: off)")
     train.add_argument("--out", type=Path, default=Path("runs/verifier/verifier.safetensors"),
                        help="verifier file (.safetensors)")
     for action in (harvest, train):
@@ -75,10 +79,11 @@ def _train(args: argparse.Namespace) -> None:
     crops = load_crops(args.crops)
     begin = time.perf_counter()
     model = fit_verifier(crops, VerifierConfig(num_frames=args.frames), args.epochs, args.batch, seed=args.seed,
-                         progress=not args.no_progress)
+                         progress=not args.no_progress, invert=args.invert, gamma=args.gamma)
     minutes = (time.perf_counter() - begin) / 60
     save_verifier(model, args.out, {"crops": str(len(crops.labels)), "epochs": str(args.epochs),
-                                    "train_minutes": f"{minutes:.1f}", "crop_set": str(args.crops)})
+                                    "train_minutes": f"{minutes:.1f}", "crop_set": str(args.crops),
+                                    "invert": str(args.invert), "gamma": str(args.gamma)})
     print(f"verifier fitted on {len(crops.labels)} crop clips in {minutes:.1f} minutes: {args.out}")
 
 

@@ -4,7 +4,8 @@
 clip of each detection that is clearly a drone (IoU >= 0.5 with a labelled box) or clearly not
 (best IoU < 0.1; the ones between are left out), and of every labelled box, shifted and resized at
 random as a detector's box would be (`jittered`). `fit_verifier` fits the verifier on them with
-class-balanced BCE, AdamW and a one-cycle schedule, flips and brightness changes as augmentation.
+class-balanced BCE, AdamW and a one-cycle schedule, flips and brightness changes as augmentation
+(optionally thermal polarity inversion and gamma, for other sensors).
 Crop sets are `.npz` files of plain arrays (`save_crops`, `load_crops`; no pickle).
 """
 
@@ -143,18 +144,29 @@ def load_crops(path: str | Path) -> CropSet:
         raise DataError(f"{path}: not a crop set written by `transvisdrone verifier harvest`: {err}") from None
 
 
-def augment(crops: torch.Tensor, rng: torch.Generator) -> torch.Tensor:
-    """Random horizontal flips and brightness/contrast changes of crop clips Tensor[N, T, 3, S, S]."""
+def augment(crops: torch.Tensor, rng: torch.Generator, invert: float = 0.0, gamma: float = 0.0) -> torch.Tensor:
+    """Random horizontal flips and brightness/contrast changes of crop clips Tensor[N, T, 3, S, S] in
+    [0, 1]; with `invert` > 0 that share of the grey clips (all channels equal: thermal) is inverted
+    (the other polarity), with `gamma` > 0 every clip goes through x -> x ** g, log2 g uniform in
+    +-gamma (another sensor's tone curve). Each option draws random numbers only when enabled."""
     flip = torch.rand(len(crops), generator=rng) < 0.5
     crops = torch.where(flip[:, None, None, None, None], crops.flip(-1), crops)
+    if invert:
+        grey = (crops[:, :, :1] == crops).flatten(1).all(1)
+        flipped = grey & (torch.rand(len(crops), generator=rng) < invert)
+        crops = torch.where(flipped[:, None, None, None, None], 1.0 - crops, crops)
+    if gamma:
+        exponent = 2.0 ** torch.empty(len(crops), 1, 1, 1, 1).uniform_(-gamma, gamma, generator=rng)
+        crops = crops.clamp(0, 1) ** exponent
     gain = torch.empty(len(crops), 1, 1, 1, 1).uniform_(0.7, 1.3, generator=rng)
     bias = torch.empty(len(crops), 1, 1, 1, 1).uniform_(-0.1, 0.1, generator=rng)
     return (crops * gain + bias).clamp_(0, 1)
 
 
 def fit_verifier(crops: CropSet, cfg: VerifierConfig, epochs: int = 10, batch: int = 128, lr: float = 2e-3,
-                 seed: int = 0, progress: bool = True) -> ClipVerifier:
-    """A verifier fitted on `crops` (a clip of fewer frames than harvested sees the last ones).
+                 seed: int = 0, progress: bool = True, invert: float = 0.0, gamma: float = 0.0) -> ClipVerifier:
+    """A verifier fitted on `crops` (a clip of fewer frames than harvested sees the last ones);
+    `invert` and `gamma` are `augment`'s sensor options.
 
     Raises:
         DataError: The crops hold no drone or no non-drone, or fewer frames than `cfg.num_frames`.
@@ -181,7 +193,7 @@ def fit_verifier(crops: CropSet, cfg: VerifierConfig, epochs: int = 10, batch: i
             total = 0.0
             for start in range(0, len(order), batch):
                 index = order[start:start + batch]
-                x = augment(crops_to_tensor(images[index.numpy()]), rng)
+                x = augment(crops_to_tensor(images[index.numpy()]), rng, invert, gamma)
                 loss = loss_fn(model(x, sides[index]), labels[index])
                 optimizer.zero_grad()
                 loss.backward()
