@@ -33,8 +33,10 @@ from pathlib import Path
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from ablation import FPPI_CONF, score  # noqa: E402
+from ablation import FPPI_CONF, camera, score  # noqa: E402
 
+from transvisdrone.commands.options import positive_int  # noqa: E402
+from transvisdrone.metrics.evaluate import evaluate  # noqa: E402
 from transvisdrone.metrics.predictions_file import read_predictions_file  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -85,14 +87,35 @@ def test_looks(results: Path, split: str) -> int:
         return sum(row["split"] == split for row in csv.DictReader(f))
 
 
+def shift_group(video: str, shift: dict) -> str:
+    """`ir`, `ir-inverted` or `visible`: how the camera-shift copy changed a video (its `shift.json` entry)."""
+    if camera(video) != "ir":
+        return camera(video)
+    return "ir-inverted" if shift["videos"][video]["invert"] else "ir"
+
+
+def ap50_by_shift(truths: list, predictions: list, shift: dict) -> dict[str, float]:
+    """AP50 (11-point) of the thermal videos kept at their polarity, the inverted ones and the visible ones
+    of a camera-shift copy, confuser videos included."""
+    groups = sorted({shift_group(t.video, shift) for t in truths})
+    return {g: evaluate([t for t in truths if shift_group(t.video, shift) == g],
+                        [p for p in predictions if shift_group(p.video, shift) == g]).ap50 for g in groups}
+
+
 def score_command(args: argparse.Namespace) -> None:
     """`score`: one row from a predictions file."""
     path = Path(args.predictions)
     contents = read_predictions_file(path)
     check_split(contents.predictions, args.split)
+    keep = [i for i, t in enumerate(contents.truths) if t.frame % args.every == 0]
+    if not keep:
+        raise SystemExit(f"{path}: no scored frame is a multiple of --every {args.every}")
+    truths, predictions = [contents.truths[i] for i in keep], [contents.predictions[i] for i in keep]
     row = {"row": args.name, "split": args.split, "budget": args.budget, "notes": args.notes,
-           "predictions": str(path), "predictions_sha256": file_sha256(path),
-           **score(contents.truths, contents.predictions)}
+           "predictions": str(path), "predictions_sha256": file_sha256(path), "every": args.every,
+           **score(truths, predictions)}
+    if args.shift is not None:
+        row["ap50_by_shift"] = ap50_by_shift(truths, predictions, json.loads(args.shift.read_text()))
     out = args.results / args.split / f"{args.name}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(row, indent=1))
@@ -100,6 +123,8 @@ def score_command(args: argparse.Namespace) -> None:
         looks = log_test_look(args.results, args.name, args.split, row["predictions_sha256"])
         print(f"{args.split} has now been scored {looks} time(s) ({args.results / 'test_looks.csv'})")
     print(format_table({args.name: row}))
+    if args.shift is not None:
+        print("AP50 (11-pt) by shift: " + ", ".join(f"{g} {_fmt(v)}" for g, v in row["ap50_by_shift"].items()))
     print(f"row: {out}")
 
 
@@ -146,6 +171,11 @@ def main(argv: list[str] | None = None) -> None:
     s.add_argument("--split", choices=SPLITS, required=True)
     s.add_argument("--budget", default="", help="training budget, in words (minutes, cores, epochs)")
     s.add_argument("--notes", default="")
+    s.add_argument("--every", type=positive_int, default=1,
+                   help="score only the frames whose number is a multiple of K (an every-4th file at every 8th: "
+                        "exact, each prediction sees only its own clip)")
+    s.add_argument("--shift", type=Path, help="shift.json of a camera-shift copy: adds AP50 of its thermal "
+                   "videos kept at their polarity, the inverted ones and the visible ones")
     s.add_argument("--results", type=Path, default=RESULTS, help="rows folder (default benchmarks/protocol)")
     s.set_defaults(func=score_command)
     t = sub.add_parser("table", help="the Markdown table of a split's rows")

@@ -66,3 +66,22 @@ def test_predictions_of_another_split_are_refused(protocol, tmp_path: Path) -> N
     with pytest.raises(SystemExit, match="outside split 'test'"):
         protocol.main(["score", "mine", str(path), "--split", "test", "--results", str(tmp_path)])
     assert not (tmp_path / "test_looks.csv").exists()
+
+
+def test_every_k_keeps_the_multiples_and_shift_groups_the_thermal_polarity(protocol, tmp_path: Path) -> None:
+    drone, confuser = video_names("val")
+    path = predictions_file(tmp_path / "p.json", drone, confuser)
+    shift = tmp_path / "shift.json"
+    shift.write_text(json.dumps({"videos": {drone: {"invert": True}, confuser: {"invert": False}}}))
+    protocol.main(["score", "mine", str(path), "--split", "camera-shift-val", "--every", "8", "--shift", str(shift),
+                   "--results", str(tmp_path)])
+    row = json.loads((tmp_path / "camera-shift-val" / "mine.json").read_text())
+    assert row["every"] == 8 and row["scored_frames"] == 3 and row["targets"] == 2  # frames 0 and 8; confuser 0
+    assert set(row["ap50_by_shift"]) == {"ir", "ir-inverted"}  # both are thermal videos
+    assert row["ap50_by_shift"]["ir-inverted"] == pytest.approx(1.0)  # its own frames: no false alarm
+    assert row["ap50_by_shift"]["ir"] is None  # a confuser video alone holds no target
+    box, one = np.array([[10.0, 10.0, 30.0, 30.0]], dtype=np.float32), np.zeros(1, dtype=np.int64)
+    odd = write_predictions_file(tmp_path / "odd.json", [FrameTruth(drone, 5, box, one)],
+                                 [FramePredictions(drone, 5, box, np.array([0.8]), one)], {drone: 30.0})
+    with pytest.raises(SystemExit, match="no scored frame is a multiple of --every 2"):
+        protocol.main(["score", "mine", str(odd), "--split", "val", "--every", "2", "--results", str(tmp_path)])
