@@ -50,6 +50,24 @@ def test_confuser_classes_label_each_confuser_object_with_its_class(shared_data:
                 assert (root / row["object_boxes"]).is_file()
 
 
+def test_the_final_split_trains_on_train_and_val_and_keeps_the_test_videos(shared_data: Path, tmp_path: Path) -> None:
+    root = shared_data / "svanstrom"
+    if not root.is_dir():
+        pytest.skip(f"{root} is absent (the shared real data is not mounted)")
+    script = ROOT / "tools" / "make_svanstrom_yaml.py"
+    for name, flags in (("three.yaml", ["--three-way"]), ("final.yaml", ["--three-way", "--train-on-val"])):
+        subprocess.run([sys.executable, str(script), "--root", str(root), "--out", str(tmp_path / name), *flags],
+                       check=True, capture_output=True)
+    three, final = (load_dataset_spec(tmp_path / n) for n in ("three.yaml", "final.yaml"))
+    videos = {split: {e.pattern for e in spec.splits[split]} for spec in (three,) for split in spec.splits}
+    assert {e.pattern for e in final.splits["train"]} == videos["train"] | videos["val"]
+    assert {e.pattern for e in final.splits["test"]} == videos["test"]
+    assert not videos["test"] & (videos["train"] | videos["val"])
+    refused = subprocess.run([sys.executable, str(script), "--root", str(root), "--train-on-val",
+                              "--out", str(tmp_path / "x.yaml")], capture_output=True, text=True)
+    assert refused.returncode != 0 and "--train-on-val needs --three-way" in refused.stderr
+
+
 class BirdVideo:
     """Stands in for a confuser video labelled with its own object (`configs/svanstrom-4class.yaml`)."""
 
