@@ -107,7 +107,6 @@ train:
 - ir/IR_DRONE_008.mp4
 - ir/IR_DRONE_009.mp4
 - ir/IR_DRONE_010.mp4
-- ir/IR_DRONE_011.mp4
 - ir/IR_DRONE_012.mp4
 - ir/IR_DRONE_013.mp4
 - ir/IR_DRONE_014.mp4
@@ -283,7 +282,6 @@ train:
 - visible/V_DRONE_008.mp4
 - visible/V_DRONE_009.mp4
 - visible/V_DRONE_010.mp4
-- visible/V_DRONE_011.mp4
 - visible/V_DRONE_012.mp4
 - visible/V_DRONE_013.mp4
 - visible/V_DRONE_014.mp4

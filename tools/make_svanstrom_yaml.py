@@ -16,7 +16,9 @@ Usage: python tools/make_svanstrom_yaml.py [--root ../shared/data/svanstrom] [--
            [--confuser-classes] [--three-way [--train-on-val]] [--out FILE]
 
 With `--three-way --train-on-val` (`configs/svanstrom-3way-final.yaml`) the training split is train + val, for
-the final model once the recipe is fixed on val; val and test are unchanged.
+the final model once the recipe is fixed on val, except the demo's two clips (`src/transvisdrone/assets/demo/`),
+which stay out of training so that `transvisdrone demo` still scores videos the shipped weights never saw;
+val and test are unchanged.
 
 With `--synthetic DIR ...` (folders written by `transvisdrone synth`), their train and val videos are
 added to the same splits, so real and synthetic clips train together. With `--confuser-classes`, the
@@ -36,6 +38,7 @@ from pathlib import Path
 import yaml
 
 CONFUSER_CLASSES = ["drone", "bird", "airplane", "helicopter"]
+DEMO_CLIPS = Path(__file__).resolve().parents[1] / "src" / "transvisdrone" / "assets" / "demo"
 
 
 def video_path(entry: str | dict) -> str:
@@ -81,7 +84,8 @@ def main() -> None:
         for split in splits:
             splits[split] += [f"{rel}/{name}" for name in synthetic.get(split, [])]
     if args.train_on_val:
-        splits["train"] = splits["train"] + splits["val"]
+        demo = {p.name for p in DEMO_CLIPS.glob("*.mp4")}
+        splits["train"] = splits["train"] + [v for v in splits["val"] if Path(video_path(v)).name not in demo]
     names = CONFUSER_CLASSES if args.confuser_classes else ["drone"]
     spec = {"format": "dogfight", "root": os.path.relpath(Path(args.root).resolve(), out.parent.resolve()),
             "names": names, **{k: sorted(v, key=video_path) for k, v in splits.items()}}

@@ -50,7 +50,8 @@ def test_confuser_classes_label_each_confuser_object_with_its_class(shared_data:
                 assert (root / row["object_boxes"]).is_file()
 
 
-def test_the_final_split_trains_on_train_and_val_and_keeps_the_test_videos(shared_data: Path, tmp_path: Path) -> None:
+def test_the_final_split_trains_on_train_and_val_but_not_on_demo_or_test_videos(shared_data: Path,
+                                                                              tmp_path: Path) -> None:
     root = shared_data / "svanstrom"
     if not root.is_dir():
         pytest.skip(f"{root} is absent (the shared real data is not mounted)")
@@ -60,7 +61,9 @@ def test_the_final_split_trains_on_train_and_val_and_keeps_the_test_videos(share
                        check=True, capture_output=True)
     three, final = (load_dataset_spec(tmp_path / n) for n in ("three.yaml", "final.yaml"))
     videos = {split: {e.pattern for e in spec.splits[split]} for spec in (three,) for split in spec.splits}
-    assert {e.pattern for e in final.splits["train"]} == videos["train"] | videos["val"]
+    demo = {"ir/IR_DRONE_011.mp4", "visible/V_DRONE_011.mp4"}  # the demo's clips, in val
+    assert demo <= videos["val"]
+    assert {e.pattern for e in final.splits["train"]} == videos["train"] | videos["val"] - demo
     assert {e.pattern for e in final.splits["test"]} == videos["test"]
     assert not videos["test"] & (videos["train"] | videos["val"])
     refused = subprocess.run([sys.executable, str(script), "--root", str(root), "--train-on-val",
