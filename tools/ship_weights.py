@@ -4,9 +4,10 @@
         --result benchmarks/ablation/results/RUN.json \
         --trained-on "..." --recipe "..."
 
-The tensors are copied unchanged; the metadata gains `trained_on`, `recipe`, a `validation` line
-written from the run's row of the ablation benchmark (`benchmarks/ablation.py evaluate`), and an
-inference setup that names the verifier shipped beside the weights (`--verifier`).
+The tensors are copied unchanged; the metadata gains `trained_on`, `recipe`, a `scores` line written
+from a row of the ablation or protocol benchmark (`benchmarks/ablation.py evaluate`, `benchmarks/protocol.py
+score`; it names the row's split), and an inference setup that names the verifier shipped beside the
+weights (`--verifier`).
 """
 
 from __future__ import annotations
@@ -22,9 +23,10 @@ from transvisdrone.weights.setup import InferenceSetup
 from transvisdrone.weights.verifier_file import SHIPPED_VERIFIER
 
 
-def validation_line(result: dict) -> str:
-    """One sentence of the validation numbers of an ablation-benchmark row."""
-    return (f"Svanström validation split (every {result['every']}th frame: {result['scored_frames']} frames, "
+def scores_line(result: dict) -> str:
+    """One sentence of the numbers of a benchmark row (an ablation row scores the validation split)."""
+    split = {"val": "validation"}.get(result.get("split", "val"), result.get("split"))
+    return (f"Svanström {split} split (every {result['every']}th frame: {result['scored_frames']} frames, "
             f"{result['targets']} drone boxes): AP50 (11-point) {result['ap50']:.3f}, COCO AP50 "
             f"{result['ap50_coco']:.3f}, P {result['precision']:.3f} / R {result['recall']:.3f} at best F1, "
             f"{result['fppi_confusers']:.2f} false alarms per confuser frame at conf 0.25")
@@ -33,7 +35,8 @@ def validation_line(result: dict) -> str:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("run", type=Path, help="a training run folder (its best.safetensors is shipped)")
-    parser.add_argument("--result", type=Path, required=True, help="the run's JSON row from ablation.py evaluate")
+    parser.add_argument("--result", type=Path, required=True,
+                        help="the run's JSON row from ablation.py evaluate or protocol.py score")
     parser.add_argument("--trained-on", required=True)
     parser.add_argument("--recipe", required=True)
     parser.add_argument("--out", type=Path, default=SHIPPED_WEIGHTS)
@@ -45,7 +48,7 @@ def main(argv: list[str] | None = None) -> None:
     meta = {k: v for k, v in read_metadata(source).items() if k not in ("img_size", "native_windows")}
     trained = inference_setup(source)
     meta.update(trained_on=args.trained_on, recipe=args.recipe,
-                validation=validation_line(json.loads(args.result.read_text())),
+                scores=scores_line(json.loads(args.result.read_text())),
                 **InferenceSetup(trained.img_size, trained.native_resolution, args.verifier).to_metadata())
     atomic_write(args.out, lambda tmp: save_file(tensors, tmp, metadata=meta))
     print(f"wrote {args.out} ({args.out.stat().st_size / 2**20:.1f} MiB) from {source}")

@@ -22,7 +22,7 @@ def load_script():
     return module
 
 
-def test_shipping_copies_the_tensors_and_adds_trained_on_recipe_and_validation(tmp_path):
+def test_shipping_copies_the_tensors_and_adds_trained_on_recipe_and_scores(tmp_path):
     torch.manual_seed(0)
     model = build_model(ModelConfig.preset("n", width_multiple=0.125, num_frames=3))
     run = tmp_path / "run"
@@ -43,5 +43,11 @@ def test_shipping_copies_the_tensors_and_adds_trained_on_recipe_and_validation(t
     assert meta["trained_on"] == "real drones" and meta["recipe"] == "configs/x.yaml"
     assert inference_setup(out) == InferenceSetup(320, False, "transvisdrone-n-t5-svanstrom-verifier.safetensors")
     assert ModelConfig.from_json(meta["model_config"]).num_frames == 3
-    assert "AP50 (11-point) 0.612" in meta["validation"] and "1326 frames" in meta["validation"]
-    assert "0.12 false alarms" in meta["validation"]
+    assert meta["scores"].startswith("Svanström validation split (every 60th frame: 1326 frames")
+    assert "AP50 (11-point) 0.612" in meta["scores"] and "0.12 false alarms" in meta["scores"]
+
+
+def test_the_scores_line_names_the_split_of_a_protocol_row():
+    row = {"split": "test", "every": 4, "scored_frames": 7084, "targets": 2344, "ap50": 0.7, "ap50_coco": 0.71,
+           "precision": 0.8, "recall": 0.7, "fppi_confusers": 0.01}
+    assert load_script().scores_line(row).startswith("Svanström test split (every 4th frame: 7084 frames")
