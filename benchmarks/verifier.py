@@ -81,6 +81,7 @@ def evaluate_split(model: ClipVerifier, weights: Path, every: int, name: str, re
             kept = verify(model, clip, det, settings.conf)
             checked.append(FramePredictions(video.name, frame, kept.boxes_xyxy, kept.scores, kept.classes))
             seconds["verifier"] += time.perf_counter() - begin
+        video.reader.release()
     common = {"every": every, "img_size": settings.img_size, "num_frames": detector.cfg.num_frames, "fps": None,
               "augment": augment, "verifier": model.cfg.to_dict(), "seconds": seconds}
     rows = {f"{name}-detector": {**common, **score(truths, alone, objects)},

@@ -23,6 +23,9 @@ class _Frames:
     def frame(self, index: int) -> np.ndarray:
         return np.zeros((8, 8, 3), np.uint8)
 
+    def release(self) -> None:
+        pass
+
 
 def _video(
     n: int,

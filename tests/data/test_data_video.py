@@ -55,6 +55,10 @@ def test_cache_gives_exact_decoded_frames_random_access(tmp_path: Path, cache_di
     for i in (5, 6, 3, 19, 0):
         assert np.array_equal(on_the_fly.frame(i), truth[i])
     assert on_the_fly.num_frames == len(truth)
+    on_the_fly.release()  # drops the decoder and the recent frames; reading goes on from a fresh decoder
+    assert np.array_equal(on_the_fly.frame(7), truth[7]) and np.array_equal(reader.frame(7), truth[7])
+    reader.release()
+    assert np.array_equal(reader.frame(13), truth[13])
 
 
 def test_grey_video_cached_as_one_channel_and_read_as_three(tmp_path: Path, cache_dir: str) -> None:

@@ -155,6 +155,14 @@ class VideoFileReader:
             self._recent.popitem(last=False)
         return frame.copy()
 
+    def release(self) -> None:
+        """Close the decoder and drop the recent frames and the cache mapping (an evaluation of many
+        videos holds every reader: without this each kept up to `recent` full-size frames)."""
+        if self._cap is not None:
+            self._cap.release()
+        self._cap, self._next, self._memmap = None, 0, None
+        self._recent.clear()
+
 
 def frame_number(path: Path) -> int:
     """The frame number in an image file name: its last run of digits (`Clip_003_00042.png` -> 42)."""
@@ -219,3 +227,6 @@ class ImageSequenceReader:
         if self._size is not None and image.shape[:2] != self._size:
             raise DataError(f"{path}: frame {index} is {image.shape[:2]}, earlier frames {self._size}")
         return image
+
+    def release(self) -> None:
+        """Nothing to free: each frame is read from its file."""

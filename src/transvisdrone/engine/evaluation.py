@@ -169,6 +169,7 @@ def evaluate_videos(detector: Detector, videos: Sequence[Video], every: int = 1,
         for n, (video, frames) in enumerate(plan, 1):
             bar.set_description(f"video {n}/{len(plan)} {video.name}")
             detections, count = detect_video(detector, video, frames, settings, bar.update)
+            video.reader.release()
             processed += count
             for frame, det in zip(frames, detections, strict=True):
                 truth, pred = _frame_pair(video, frame, det)

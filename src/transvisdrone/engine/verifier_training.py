@@ -109,6 +109,7 @@ def harvest_crops(detector: Detector, videos: Sequence[Video], cfg: VerifierConf
             parts["scores"].append(np.concatenate([det.scores[keep], np.full(len(truth) * copies, -1.0)])
                                    .astype(np.float32))
             parts["video"].append(np.full(len(boxes), v, np.int32))
+        video.reader.release()
     bar.close()
     if not parts["crops"]:
         raise DataError("no detection and no labelled box on the scored frames: nothing to train a verifier on")
