@@ -1,7 +1,10 @@
 """Averaging weights files (model soups): the mean of the tensors, kept metadata, clear refusals."""
 
+import json
+
 import pytest
 import torch
+from safetensors.torch import save_file
 
 from transvisdrone.cli import main
 from transvisdrone.config import ModelConfig
@@ -65,3 +68,21 @@ def test_cli_averages_and_reports_a_missing_file(tmp_path, capsys):
     assert main(["average-weights", str(a), str(tmp_path / "missing.safetensors"),
                  "--out", str(tmp_path / "x.safetensors")]) == 2
     assert "missing.safetensors: weights file not found" in capsys.readouterr().err
+
+
+def test_an_older_file_without_a_newer_config_option_averages_and_the_soup_keeps_a_common_verifier(tmp_path):
+    old = saved(tmp_path, "old.safetensors", seed=1)
+    _, tensors = load_weights(old)
+    meta = read_metadata(old)
+    config = json.loads(meta["model_config"])
+    del config["head"]  # written before the head option existed: the default head
+    save_file(tensors, old, metadata={**meta, "model_config": json.dumps(config),
+                                      **InferenceSetup(320, verifier="v.safetensors").to_metadata()})
+    new = saved(tmp_path, "new.safetensors", seed=2)
+    soup = average_weights([old, new], tmp_path / "soup.safetensors")
+    assert inference_setup(tmp_path / "soup.safetensors") == InferenceSetup(320)  # the verifiers differ
+    assert "averaged_from" in soup
+    save_file(load_weights(new)[1], new, metadata={**read_metadata(new),
+                                                   **InferenceSetup(320, verifier="v.safetensors").to_metadata()})
+    average_weights([old, new], tmp_path / "soup.safetensors")
+    assert inference_setup(tmp_path / "soup.safetensors").verifier == "v.safetensors"

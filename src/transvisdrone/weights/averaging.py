@@ -9,6 +9,7 @@ files' tensors; integer buffers (BatchNorm's batch counters) are taken from the 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import torch
@@ -47,20 +48,27 @@ def average_state_dicts(states: Sequence[dict[str, torch.Tensor]], names: Sequen
 
 def average_weights(paths: Sequence[str | Path], out: str | Path) -> dict[str, str]:
     """Write the uniform average of the weights files `paths` (at least two, one model config and
-    input size) to `out`, atomically; returns the written metadata (`averaged_from` lists the files)."""
+    input size) to `out`, atomically; returns the written metadata (`averaged_from` lists the files).
+
+    Model configs are compared as configs, not as their stored text, so files written before an
+    option existed average with files that store its default. The soup names the ingredients'
+    verifier when they all name the same one, else none (a fine-tune of the shipped weights names
+    none: give the verifier with `--verifier` where it is run)."""
     paths = [Path(p) for p in paths]
     if len(paths) < 2:
         raise WeightsError(f"averaging needs at least two weights files, got {len(paths)}")
     metas = [read_metadata(p) for p in paths]
+    loaded = [load_weights(p) for p in paths]
     setups = [inference_setup(p) for p in paths]
-    for path, meta, setup in zip(paths[1:], metas[1:], setups[1:], strict=True):
-        if meta["model_config"] != metas[0]["model_config"] or setup != setups[0]:
-            what = "model config" if meta["model_config"] != metas[0]["model_config"] else "inference setup"
+    for path, (cfg, _), setup in zip(paths[1:], loaded[1:], setups[1:], strict=True):
+        if cfg != loaded[0][0] or replace(setup, verifier=None) != replace(setups[0], verifier=None):
+            what = "model config" if cfg != loaded[0][0] else "inference setup"
             raise WeightsError(f"{path}: its {what} differs from that of {paths[0]}; only weights of one "
-                               "architecture, input size, training scale and verifier can be averaged")
-    states = [load_weights(p)[1] for p in paths]
-    tensors = average_state_dicts(states, [str(p) for p in paths])
-    meta = {**{k: metas[0][k] for k in KEPT_METADATA}, **setups[0].to_metadata()}
+                               "architecture, input size and training scale can be averaged")
+    tensors = average_state_dicts([state for _, state in loaded], [str(p) for p in paths])
+    verifiers = {setup.verifier for setup in setups}
+    setup = replace(setups[0], verifier=verifiers.pop() if len(verifiers) == 1 else None)
+    meta = {**{k: metas[0][k] for k in KEPT_METADATA}, **setup.to_metadata()}
     meta["averaged_from"] = ", ".join(str(p) for p in paths)
     atomic_write(out, lambda tmp: save_file(tensors, tmp, metadata=meta))
     return meta
