@@ -4,13 +4,17 @@ import importlib.util
 import json
 from pathlib import Path
 
+import pytest
 import torch
 from safetensors.torch import load_file
 
 from transvisdrone.config import ModelConfig
 from transvisdrone.models import build_model
+from transvisdrone.models.verifier import ClipVerifier, VerifierConfig
 from transvisdrone.weights.format import inference_setup, read_metadata, save_weights
+from transvisdrone.weights.safetensors_file import read_header
 from transvisdrone.weights.setup import InferenceSetup
+from transvisdrone.weights.verifier_file import load_verifier, save_verifier
 
 SCRIPT = Path(__file__).resolve().parents[2] / "tools" / "ship_weights.py"
 
@@ -51,3 +55,28 @@ def test_the_scores_line_names_the_split_of_a_protocol_row():
     row = {"split": "test", "every": 4, "scored_frames": 7084, "targets": 2344, "ap50": 0.7, "ap50_coco": 0.71,
            "precision": 0.8, "recall": 0.7, "fppi_confusers": 0.01}
     assert load_script().scores_line(row).startswith("Svanström test split (every 4th frame: 7084 frames")
+
+
+def test_a_verifier_file_is_copied_beside_the_weights_with_what_it_was_trained_on(tmp_path):
+    torch.manual_seed(0)
+    run = tmp_path / "run"
+    save_weights(build_model(ModelConfig.preset("n", width_multiple=0.125, num_frames=3)), run / "best.safetensors",
+                 metadata={"img_size": "320"})
+    (tmp_path / "row.json").write_text(json.dumps({"split": "test", "every": 4, "scored_frames": 10, "targets": 5,
+                                                   "ap50": 0.5, "ap50_coco": 0.5, "precision": 0.5,
+                                                   "recall": 0.5, "fppi_confusers": 0.0}))
+    verifier = ClipVerifier(VerifierConfig())
+    save_verifier(verifier, tmp_path / "trained.safetensors", metadata={"invert": "0.5"})
+    out = tmp_path / "assets" / "shipped.safetensors"
+    out.parent.mkdir()
+    args = [str(run), "--result", str(tmp_path / "row.json"), "--trained-on", "x", "--recipe", "y", "--out", str(out),
+            "--verifier", "v.safetensors", "--verifier-file", str(tmp_path / "trained.safetensors")]
+    with pytest.raises(SystemExit):
+        load_script().main(args)  # without --verifier-trained-on
+    load_script().main([*args, "--verifier-trained-on", "crops of train + val"])
+
+    copied = load_verifier(out.parent / "v.safetensors")
+    for key, value in verifier.state_dict().items():
+        torch.testing.assert_close(copied.state_dict()[key], value, atol=0, rtol=0)
+    meta = read_header(out.parent / "v.safetensors", "verifier file")[0]
+    assert meta["trained_on"] == "crops of train + val" and meta["invert"] == "0.5"
