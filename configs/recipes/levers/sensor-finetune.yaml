@@ -1,14 +1,13 @@
-# Lever "other cameras" (benchmarks/protocol.py): the shipped detector trained on for half an hour with
-# thermal polarity inversion (half the grey clips black-hot) and random gamma (log2 g in +-0.6) on top
-# of the shipped stage-5 recipe (configs/recipes/shipped/5-hardneg-r3.yaml, random negatives instead of a
-# mined list). Scored on val and on the camera-shift copy of val against the shipped weights:
+# Lever "other cameras" (benchmarks/protocol.py, NOTEBOOK item 26): the stage-5 soup (runs/ablation/soup-r123, the
+# weights shipped before stage 6) trained on for half an hour with thermal polarity inversion (half the grey clips
+# black-hot) and random gamma (log2 g in +-0.6) on top of the stage-5 recipe (configs/recipes/shipped/5-hardneg-r3.yaml,
+# random negatives instead of a mined list). Scored on val and on the camera-shift copy of val, averaged with its
+# start and with a verifier trained with the same augmentations (the commands of item 26):
 #   transvisdrone train --data configs/svanstrom-3way.yaml --config configs/recipes/levers/sensor-finetune.yaml \
-#       --weights src/transvisdrone/assets/transvisdrone-n-t5-svanstrom.safetensors \
+#       --weights runs/ablation/soup-r123/best.safetensors \
 #       --time 0.5 --threads 1 --device cpu --out runs/levers/sensor-finetune
-#   transvisdrone val --weights runs/levers/sensor-finetune/best.safetensors --data configs/svanstrom-3way.yaml \
-#       --split val --every 8 --threads 1 --out runs/levers/sensor-finetune-val
-#   transvisdrone val --weights runs/levers/sensor-finetune/best.safetensors --data runs/camera-shift/val/data.yaml \
-#       --split val --every 8 --no-cache --threads 1 --out runs/levers/sensor-finetune-shift-val
+# On train + validation (configs/svanstrom-3way-final.yaml) it is stage 6 of the shipped detector
+# (configs/recipes/shipped/README.md).
 epochs: 5  # re-planned to the wall-clock budget (--time) after the first epoch
 batch: 8
 nominal_batch: 8
