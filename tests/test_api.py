@@ -44,9 +44,11 @@ def test_predict_equals_running_the_clip_model_frame_by_frame():
 
 
 def _rows(det):
-    """(score, box) rows in a canonical order, so ties in score cannot reorder the comparison."""
-    rows = np.column_stack([det.scores, det.boxes_xyxy]).round(3)
-    return rows[np.lexsort(rows.T[::-1])]
+    """(score, box) rows in a canonical order, so ties in score cannot reorder the comparison: by box
+    (rounded to 0.01 px, so that float noise cannot flip a key), then by score."""
+    rows = np.column_stack([det.scores, det.boxes_xyxy])
+    keys = rows.round(2)
+    return rows[np.lexsort((keys[:, 0], keys[:, 4], keys[:, 3], keys[:, 2], keys[:, 1]))]
 
 
 def test_predict_takes_grey_frames_and_rejects_bad_shapes():
