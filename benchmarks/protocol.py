@@ -26,6 +26,7 @@ import argparse
 import csv
 import hashlib
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -112,7 +113,8 @@ def score_command(args: argparse.Namespace) -> None:
         raise SystemExit(f"{path}: no scored frame is a multiple of --every {args.every}")
     truths, predictions = [contents.truths[i] for i in keep], [contents.predictions[i] for i in keep]
     row = {"row": args.name, "split": args.split, "budget": args.budget, "notes": args.notes,
-           "predictions": str(path), "predictions_sha256": file_sha256(path), "every": args.every,
+           "predictions": str(path), "predictions_sha256": file_sha256(path),
+           "every": math.gcd(*(t.frame for t in truths)) or args.every,  # the spacing of the scored frames
            **score(truths, predictions)}
     if args.shift is not None:
         row["ap50_by_shift"] = ap50_by_shift(truths, predictions, json.loads(args.shift.read_text()))

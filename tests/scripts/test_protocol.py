@@ -42,6 +42,7 @@ def test_a_row_holds_the_scores_of_its_predictions(protocol, tmp_path: Path) -> 
     protocol.main(["score", "mine", str(path), "--split", "val", "--budget", "60 min", "--results", str(tmp_path)])
     row = json.loads((tmp_path / "val" / "mine.json").read_text())
     assert row["split"] == "val" and row["budget"] == "60 min"
+    assert row["every"] == 4  # the spacing of the file's frames (0, 4, 8, 12), not the --every filter
     assert row["scored_frames"] == 6 and row["targets"] == 4
     assert row["recall"] == pytest.approx(1.0)
     assert row["fppi_confusers"] == pytest.approx(1.0)  # one detection >= 0.25 on each confuser frame
