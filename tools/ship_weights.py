@@ -17,12 +17,12 @@ import argparse
 import json
 from pathlib import Path
 
-from safetensors.torch import load_file, save_file
+from safetensors.torch import save_file
 
 from transvisdrone.weights.format import SHIPPED_WEIGHTS, atomic_write, inference_setup, load_weights, read_metadata
 from transvisdrone.weights.safetensors_file import read_header
 from transvisdrone.weights.setup import InferenceSetup
-from transvisdrone.weights.verifier_file import SHIPPED_VERIFIER, load_verifier
+from transvisdrone.weights.verifier_file import SHIPPED_VERIFIER, load_verifier, save_verifier
 
 
 def scores_line(result: dict) -> str:
@@ -35,11 +35,10 @@ def scores_line(result: dict) -> str:
 
 
 def ship_verifier(source: Path, out: Path, trained_on: str) -> None:
-    """Copy the verifier file `source` to `out` (checked first), adding `trained_on` to its metadata."""
-    load_verifier(source)  # a clear error for anything but a verifier file
+    """Copy the verifier file `source` to `out` (checked on loading), adding `trained_on` to its metadata."""
+    verifier = load_verifier(source)
     meta = {**read_header(source, "verifier file")[0], "trained_on": trained_on}
-    tensors = load_file(source)
-    atomic_write(out, lambda tmp: save_file(tensors, tmp, metadata=meta))
+    save_verifier(verifier, out, metadata=meta)
     print(f"wrote {out} ({out.stat().st_size / 2**20:.1f} MiB) from {source}")
 
 

@@ -16,7 +16,7 @@ import torch
 from safetensors.torch import save_file
 
 from ..errors import WeightsError
-from .format import atomic_write, inference_setup, load_weights, read_metadata
+from .format import atomic_write, inference_setup, load_weights, model_config, read_metadata
 
 #: metadata that describes the averaged model as well as each ingredient; the rest (epoch,
 #: provenance, validation numbers) belongs to one ingredient and is dropped
@@ -58,14 +58,15 @@ def average_weights(paths: Sequence[str | Path], out: str | Path) -> dict[str, s
     if len(paths) < 2:
         raise WeightsError(f"averaging needs at least two weights files, got {len(paths)}")
     metas = [read_metadata(p) for p in paths]
-    loaded = [load_weights(p) for p in paths]
+    configs = [model_config(p) for p in paths]
     setups = [inference_setup(p) for p in paths]
-    for path, (cfg, _), setup in zip(paths[1:], loaded[1:], setups[1:], strict=True):
-        if cfg != loaded[0][0] or replace(setup, verifier=None) != replace(setups[0], verifier=None):
-            what = "model config" if cfg != loaded[0][0] else "inference setup"
+    for path, cfg, setup in zip(paths[1:], configs[1:], setups[1:], strict=True):
+        if cfg != configs[0] or replace(setup, verifier=None) != replace(setups[0], verifier=None):
+            what = "model config" if cfg != configs[0] else "inference setup"
             raise WeightsError(f"{path}: its {what} differs from that of {paths[0]}; only weights of one "
                                "architecture, input size and training scale can be averaged")
-    tensors = average_state_dicts([state for _, state in loaded], [str(p) for p in paths])
+    states = [load_weights(p)[1] for p in paths]
+    tensors = average_state_dicts(states, [str(p) for p in paths])
     verifiers = {setup.verifier for setup in setups}
     setup = replace(setups[0], verifier=verifiers.pop() if len(verifiers) == 1 else None)
     meta = {**{k: metas[0][k] for k in KEPT_METADATA}, **setup.to_metadata()}

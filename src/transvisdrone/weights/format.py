@@ -103,12 +103,21 @@ def load_weights(path: str | Path, map_location: str | torch.device = "cpu") -> 
     """
     meta, shapes = _read_weights_header(path)
     _setup_of(path, meta)
-    try:
-        cfg = ModelConfig.from_json(meta["model_config"])
-    except (ConfigError, json.JSONDecodeError, TypeError, ValueError) as err:
-        raise WeightsError(f"{path}: invalid model_config metadata: {err}") from None
+    cfg = _config_of(path, meta)
     check_shapes(path, meta_shapes(lambda: build_model(cfg)), shapes)
     return cfg, load_tensors(path, map_location)
+
+
+def model_config(path: str | Path) -> ModelConfig:
+    """The validated `ModelConfig` a weights file carries, read from its header alone."""
+    return _config_of(path, read_metadata(path))
+
+
+def _config_of(path: str | Path, meta: dict[str, str]) -> ModelConfig:
+    try:
+        return ModelConfig.from_json(meta["model_config"])
+    except (ConfigError, json.JSONDecodeError, TypeError, ValueError) as err:
+        raise WeightsError(f"{path}: invalid model_config metadata: {err}") from None
 
 
 def model_from_weights(path: str | Path, map_location: str | torch.device = "cpu") -> TransVisDrone:
