@@ -115,6 +115,11 @@ def test_the_verifier_command_harvests_trains_and_the_detector_uses_it(synth_yam
     assert main(["verifier", "train", str(crops), "--frames", "3", "--epochs", "1", "--out", str(verifier),
                  "--no-progress"]) == 0
     assert load_verifier(verifier).cfg.num_frames == 3
+    assert main(["verifier", "power", str(verifier), "2", "--out", str(tmp_path / "strict.safetensors")]) == 0
+    assert load_verifier(tmp_path / "strict.safetensors").cfg.power == 2.0
+    assert "with power 2 (was 1)" in capsys.readouterr().out
+    assert main(["verifier", "power", str(weights), "2", "--out", str(tmp_path / "x.safetensors")]) == 2
+    assert "not a transvisdrone verifier" in capsys.readouterr().err
     assert main(["val", "--weights", str(weights), "--data", str(synth_yaml), "--split", "val", "--img", "128",
                  "--verifier", str(verifier), "--out", str(tmp_path / "val"), "--no-progress",
                  "--cache-dir", str(tmp_path / "cache")]) == 0

@@ -25,7 +25,8 @@ from transvisdrone.inference.verify import (
 from transvisdrone.models import build_model
 from transvisdrone.models.verifier import ClipVerifier, VerifierConfig
 from transvisdrone.weights.format import save_weights
-from transvisdrone.weights.verifier_file import load_verifier, save_verifier
+from transvisdrone.weights.safetensors_file import read_header
+from transvisdrone.weights.verifier_file import load_verifier, save_verifier, with_power
 
 
 def frame_with_square(x1: int, y1: int, x2: int, y2: int, value: int = 255) -> np.ndarray:
@@ -135,6 +136,29 @@ def test_verifier_file_round_trip_and_clear_errors(tmp_path: Path) -> None:
     (tmp_path / "junk.safetensors").write_bytes(b"junk")
     with pytest.raises(WeightsError, match="not a readable safetensors file"):
         load_verifier(tmp_path / "junk.safetensors")
+
+
+def test_with_power_copies_tensors_and_metadata_and_changes_the_fused_scores(tmp_path: Path) -> None:
+    torch.manual_seed(0)
+    model = ClipVerifier(VerifierConfig(num_frames=2, size=16, width=4)).eval()
+    save_verifier(model, tmp_path / "v.safetensors", {"crops": "12"})
+    assert with_power(tmp_path / "v.safetensors", 2.5, tmp_path / "v2.safetensors") == 1.0
+    strict = load_verifier(tmp_path / "v2.safetensors")
+    assert strict.cfg == VerifierConfig(num_frames=2, size=16, width=4, power=2.5)
+    for name, value in model.state_dict().items():
+        assert torch.equal(strict.state_dict()[name], value)
+    meta, _ = read_header(tmp_path / "v2.safetensors", "verifier file")
+    assert meta["crops"] == "12" and meta["power_set_from"] == "1"
+    frames = [frame_with_square(60, 40, 80, 60)] * 2
+    detections = Detections(np.array([[60, 40, 80, 60]], np.float32), np.array([0.8], np.float32),
+                            np.zeros(1, np.int64))
+    p = verify(model, frames, detections, conf=0.0).scores[0] / 0.8
+    assert verify(strict, frames, detections, conf=0.0).scores[0] == pytest.approx(0.8 * p ** 2.5, rel=1e-5)
+    with pytest.raises(ConfigError, match="power"):
+        with_power(tmp_path / "v.safetensors", 17.0, tmp_path / "v3.safetensors")
+    assert not (tmp_path / "v3.safetensors").exists()
+    with pytest.raises(WeightsError, match="not found"):
+        with_power(tmp_path / "missing.safetensors", 2.0, tmp_path / "v3.safetensors")
 
 
 def test_detector_and_stream_apply_the_verifier(confident_model) -> None:

@@ -1,5 +1,6 @@
-"""`transvisdrone verifier harvest|train`: train a verifier (a second look at every detection, from
-crops of the frames themselves) on a detector's own detections of a labelled split."""
+"""`transvisdrone verifier harvest|train|power`: train a verifier (a second look at every detection,
+from crops of the frames themselves) on a detector's own detections of a labelled split, and set how
+hard its probability weighs in the fused score."""
 
 from __future__ import annotations
 
@@ -45,6 +46,14 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
                        help="tone-curve augmentation x -> x ** g, log2 g uniform in +-GAMMA (default 0: off)")
     train.add_argument("--out", type=Path, default=Path("runs/verifier/verifier.safetensors"),
                        help="verifier file (.safetensors)")
+    train.add_argument("--power", type=non_negative_float, default=1.0,
+                       help="fused score = detector score * verifier probability ** POWER (default 1)")
+    power = sub.add_parser("power", help="copy a verifier file with another power of its probability in the "
+                           "fused score (higher: fewer false alarms, lower recall)")
+    power.add_argument("verifier", type=Path, help="verifier file (.safetensors)")
+    power.add_argument("power", type=non_negative_float,
+                       help="fused score = detector score * verifier probability ** POWER")
+    power.add_argument("--out", type=Path, required=True, help="the new verifier file (.safetensors)")
     for action in (harvest, train):
         action.add_argument("--no-progress", action="store_true", help="no progress bar")
         add_threads_argument(action, "batch")
@@ -78,8 +87,8 @@ def _train(args: argparse.Namespace) -> None:
 
     crops = load_crops(args.crops)
     begin = time.perf_counter()
-    model = fit_verifier(crops, VerifierConfig(num_frames=args.frames), args.epochs, args.batch, seed=args.seed,
-                         progress=not args.no_progress, invert=args.invert, gamma=args.gamma)
+    model = fit_verifier(crops, VerifierConfig(num_frames=args.frames, power=args.power), args.epochs, args.batch,
+                         seed=args.seed, progress=not args.no_progress, invert=args.invert, gamma=args.gamma)
     minutes = (time.perf_counter() - begin) / 60
     save_verifier(model, args.out, {"crops": str(len(crops.labels)), "epochs": str(args.epochs),
                                     "train_minutes": f"{minutes:.1f}", "crop_set": str(args.crops),
@@ -87,7 +96,16 @@ def _train(args: argparse.Namespace) -> None:
     print(f"verifier fitted on {len(crops.labels)} crop clips in {minutes:.1f} minutes: {args.out}")
 
 
+def _power(args: argparse.Namespace) -> None:
+    from ..weights.verifier_file import with_power
+    before = with_power(args.verifier, args.power, args.out)
+    print(f"{args.out}: {args.verifier} with power {args.power:g} (was {before:g})")
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.verifier_command == "power":
+        _power(args)
+        return 0
     apply_threads(args.threads, "batch")
     if args.verifier_command == "harvest":
         _harvest(args)

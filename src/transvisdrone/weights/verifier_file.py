@@ -57,6 +57,23 @@ def load_verifier(path: str | Path, map_location: str | torch.device = "cpu") ->
 
 
 
+def with_power(path: str | Path, power: float, out: str | Path) -> float:
+    """Copy the verifier file `path` to `out` with `power` as its probability's exponent in the fused
+    score (`inference.verify.fuse_scores`), keeping its tensors and metadata; returns the old power.
+
+    Raises:
+        WeightsError: `path` is not a verifier file.
+        ConfigError: `power` is outside the range `VerifierConfig` allows.
+    """
+    model = load_verifier(path)
+    meta, _ = read_header(path, "verifier file")
+    before = model.cfg.power
+    model.cfg = from_dict(VerifierConfig, {**model.cfg.to_dict(), "power": power})
+    kept = {k: v for k, v in meta.items() if k not in ("format", "format_version", "verifier_config")}
+    save_verifier(model, out, {**kept, "power_set_from": f"{before:g}"})
+    return before
+
+
 def shipped_verifier() -> Path:
     """Path of the verifier shipped beside the default weights."""
     if not SHIPPED_VERIFIER.is_file():
