@@ -6,7 +6,7 @@
 predictions file.
 Run this file to record `golden/outputs.json` with the code as it is:
 
-    python tests/golden_outputs.py ../shared/data
+    python tests/golden_outputs.py "$(realpath ../shared/data)"     # an absolute path: the YAML it writes lives in a temporary folder
 """
 
 from __future__ import annotations

@@ -88,16 +88,16 @@ def test_tracking_adds_ids_and_the_video_is_written(setup, tmp_path):
 
 
 def test_tracking_writes_only_detections_at_or_above_conf(shared_data, tmp_path, capsys):
-    """On this real video the shipped detector's track dips below 0.25 in frame 26 (ByteTrack continues it
+    """On this real video the shipped detector's track dips below 0.25 in frames 24 and 26 (ByteTrack continues it
     with those low-score detections): they are written only when asked for, and the track keeps its id."""
-    video = shared_data / "svanstrom" / "ir" / "IR_DRONE_005.mp4"
+    video = shared_data / "svanstrom" / "ir" / "IR_DRONE_004.mp4"
     if not video.exists():
         pytest.skip(f"real data not found: {video}")
 
     def frames(folder, *extra):
         assert main(["detect", str(video), "--track", "--max-frames", "30", "--out", str(folder), "--no-progress",
                      *extra]) == 0
-        return [json.loads(line) for line in (folder / "IR_DRONE_005.jsonl").read_text().splitlines()]
+        return [json.loads(line) for line in (folder / "IR_DRONE_004.jsonl").read_text().splitlines()]
 
     default = frames(tmp_path / "default")
     assert "detections scored >= 0.25:" in capsys.readouterr().out
