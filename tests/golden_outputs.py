@@ -4,9 +4,10 @@
 `Detector.predict` (with and without the shipped verifier), `Detector.stream`, the `detect` command
 (PyTorch and an onnxruntime export) and `val` on two thermal videos, and scores a fixed
 predictions file.
-Run this file to record `golden/outputs.json` with the code as it is:
+Run this file to record `golden/outputs.json` with the code as it is (the data folder as an absolute
+path: the YAML it writes lives in a temporary folder):
 
-    python tests/golden_outputs.py "$(realpath ../shared/data)"     # an absolute path: the YAML it writes lives in a temporary folder
+    python tests/golden_outputs.py "$(realpath ../shared/data)"
 """
 
 from __future__ import annotations
