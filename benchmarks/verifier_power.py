@@ -55,12 +55,12 @@ def main() -> None:
     parser.add_argument("--out", type=Path, help="write the rows (one per power) to this JSON file")
     args = parser.parse_args()
     alone, verified = read_predictions_file(args.alone), read_predictions_file(args.verified)
-    by_frame = {(p.video, p.frame): p for p in alone.predictions}
-    missing = [(p.video, p.frame) for p in verified.predictions if (p.video, p.frame) not in by_frame]
+    by_frame = {frame.key: frame for frame in alone.predictions}
+    missing = [frame.key for frame in verified.predictions if frame.key not in by_frame]
     if missing:
         raise SystemExit(f"{args.alone}: no frame {missing[0][1]} of {missing[0][0]} ({len(missing)} frames "
                          f"of {args.verified} missing)")
-    pairs = [(by_frame[(p.video, p.frame)], p) for p in verified.predictions]
+    pairs = [(by_frame[frame.key], frame) for frame in verified.predictions]
     scores = [detector_and_verifier_scores(a, v) for a, v in pairs]
     rows = {}
     print(f"{'power':>6} {'COCO AP50':>10} {'11-pt':>7} {'P':>6} {'R':>6} {'FPPI@0.25':>10}")

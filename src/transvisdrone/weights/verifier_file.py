@@ -28,10 +28,11 @@ SHIPPED_VERIFIER = Path(__file__).parents[1] / "assets" / "transvisdrone-n-t5-sv
 
 
 def save_verifier(model: ClipVerifier, path: str | Path, metadata: dict[str, str] | None = None) -> None:
-    """Write the verifier's tensors (fp32) and config to a safetensors file, atomically."""
+    """Write the verifier's tensors (fp32) and config to a safetensors file, atomically; `metadata`
+    (another verifier file's, say) cannot override the format or the model's own config."""
     tensors = state_tensors(model)
-    meta = {"format": FORMAT_NAME, "format_version": FORMAT_VERSION,
-            "verifier_config": json.dumps(model.cfg.to_dict()), **(metadata or {})}
+    meta = {**(metadata or {}), "format": FORMAT_NAME, "format_version": FORMAT_VERSION,
+            "verifier_config": json.dumps(model.cfg.to_dict())}
     atomic_write(path, lambda tmp: save_file(tensors, tmp, metadata=meta))
 
 
@@ -69,8 +70,7 @@ def with_power(path: str | Path, power: float, out: str | Path) -> float:
     meta, _ = read_header(path, "verifier file")
     before = model.cfg.power
     model.cfg = from_dict(VerifierConfig, {**model.cfg.to_dict(), "power": power})
-    kept = {k: v for k, v in meta.items() if k not in ("format", "format_version", "verifier_config")}
-    save_verifier(model, out, {**kept, "power_set_from": f"{before:g}"})
+    save_verifier(model, out, {**meta, "power_set_from": f"{before:g}"})
     return before
 
 
