@@ -20,9 +20,8 @@ from pathlib import Path
 from safetensors.torch import save_file
 
 from transvisdrone.weights.format import SHIPPED_WEIGHTS, atomic_write, inference_setup, load_weights, read_metadata
-from transvisdrone.weights.safetensors_file import read_header
 from transvisdrone.weights.setup import InferenceSetup
-from transvisdrone.weights.verifier_file import SHIPPED_VERIFIER, load_verifier, save_verifier
+from transvisdrone.weights.verifier_file import SHIPPED_VERIFIER, copy_verifier
 
 
 def scores_line(result: dict) -> str:
@@ -36,9 +35,7 @@ def scores_line(result: dict) -> str:
 
 def ship_verifier(source: Path, out: Path, trained_on: str) -> None:
     """Copy the verifier file `source` to `out` (checked on loading), adding `trained_on` to its metadata."""
-    verifier = load_verifier(source)
-    meta = {**read_header(source, "verifier file")[0], "trained_on": trained_on}
-    save_verifier(verifier, out, metadata=meta)
+    copy_verifier(source, out, {"trained_on": trained_on})
     print(f"wrote {out} ({out.stat().st_size / 2**20:.1f} MiB) from {source}")
 
 

@@ -26,7 +26,7 @@ from transvisdrone.models import build_model
 from transvisdrone.models.verifier import ClipVerifier, VerifierConfig
 from transvisdrone.weights.format import save_weights
 from transvisdrone.weights.safetensors_file import read_header
-from transvisdrone.weights.verifier_file import load_verifier, save_verifier, with_power
+from transvisdrone.weights.verifier_file import copy_verifier, load_verifier, save_verifier
 
 
 def frame_with_square(x1: int, y1: int, x2: int, y2: int, value: int = 255) -> np.ndarray:
@@ -138,11 +138,11 @@ def test_verifier_file_round_trip_and_clear_errors(tmp_path: Path) -> None:
         load_verifier(tmp_path / "junk.safetensors")
 
 
-def test_with_power_copies_tensors_and_metadata_and_changes_the_fused_scores(tmp_path: Path) -> None:
+def test_copy_verifier_with_power_keeps_tensors_and_metadata_and_changes_the_fused_scores(tmp_path: Path) -> None:
     torch.manual_seed(0)
     model = ClipVerifier(VerifierConfig(num_frames=2, size=16, width=4)).eval()
     save_verifier(model, tmp_path / "v.safetensors", {"crops": "12"})
-    assert with_power(tmp_path / "v.safetensors", 2.5, tmp_path / "v2.safetensors") == 1.0
+    assert copy_verifier(tmp_path / "v.safetensors", tmp_path / "v2.safetensors", power=2.5).power == 1.0
     strict = load_verifier(tmp_path / "v2.safetensors")
     assert strict.cfg == VerifierConfig(num_frames=2, size=16, width=4, power=2.5)
     for name, value in model.state_dict().items():
@@ -155,10 +155,10 @@ def test_with_power_copies_tensors_and_metadata_and_changes_the_fused_scores(tmp
     p = verify(model, frames, detections, conf=0.0).scores[0] / 0.8
     assert verify(strict, frames, detections, conf=0.0).scores[0] == pytest.approx(0.8 * p ** 2.5, rel=1e-5)
     with pytest.raises(ConfigError, match="power"):
-        with_power(tmp_path / "v.safetensors", 17.0, tmp_path / "v3.safetensors")
+        copy_verifier(tmp_path / "v.safetensors", tmp_path / "v3.safetensors", power=17.0)
     assert not (tmp_path / "v3.safetensors").exists()
     with pytest.raises(WeightsError, match="not found"):
-        with_power(tmp_path / "missing.safetensors", 2.0, tmp_path / "v3.safetensors")
+        copy_verifier(tmp_path / "missing.safetensors", tmp_path / "v3.safetensors", power=2.0)
 
 
 def test_detector_and_stream_apply_the_verifier(confident_model) -> None:

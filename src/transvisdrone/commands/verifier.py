@@ -97,8 +97,8 @@ def _train(args: argparse.Namespace) -> None:
 
 
 def _power(args: argparse.Namespace) -> None:
-    from ..weights.verifier_file import with_power
-    before = with_power(args.verifier, args.power, args.out)
+    from ..weights.verifier_file import copy_verifier
+    before = copy_verifier(args.verifier, args.out, power=args.power).power
     print(f"{args.out}: {args.verifier} with power {args.power:g} (was {before:g})")
 
 

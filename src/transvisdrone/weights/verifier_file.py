@@ -58,20 +58,24 @@ def load_verifier(path: str | Path, map_location: str | torch.device = "cpu") ->
 
 
 
-def with_power(path: str | Path, power: float, out: str | Path) -> float:
-    """Copy the verifier file `path` to `out` with `power` as its probability's exponent in the fused
-    score (`inference.verify.fuse_scores`), keeping its tensors and metadata; returns the old power.
+def copy_verifier(path: str | Path, out: str | Path, metadata: dict[str, str] | None = None,
+                  power: float | None = None) -> VerifierConfig:
+    """Copy the verifier file `path` to `out` (checked on loading), keeping its tensors and metadata and
+    adding `metadata`; with `power`, that becomes its probability's exponent in the fused score
+    (`inference.verify.fuse_scores`) and `power_set_from` records the old one. Returns the config of `path`.
 
     Raises:
         WeightsError: `path` is not a verifier file.
         ConfigError: `power` is outside the range `VerifierConfig` allows.
     """
     model = load_verifier(path)
-    meta, _ = read_header(path, "verifier file")
-    before = model.cfg.power
-    model.cfg = from_dict(VerifierConfig, {**model.cfg.to_dict(), "power": power})
-    save_verifier(model, out, {**meta, "power_set_from": f"{before:g}"})
-    return before
+    source = model.cfg
+    meta = {**read_header(path, "verifier file")[0], **(metadata or {})}
+    if power is not None:
+        model.cfg = from_dict(VerifierConfig, {**source.to_dict(), "power": power})
+        meta["power_set_from"] = f"{source.power:g}"
+    save_verifier(model, out, meta)
+    return source
 
 
 def shipped_verifier() -> Path:
