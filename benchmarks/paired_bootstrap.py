@@ -25,6 +25,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from ablation import FPPI_CONF, is_confuser  # noqa: E402
 
+from transvisdrone.commands.options import positive_int  # noqa: E402
 from transvisdrone.metrics.ap import ap_coco101, precision_recall  # noqa: E402
 from transvisdrone.metrics.frames import FramePredictions, FrameTruth, pair_frames  # noqa: E402
 from transvisdrone.metrics.match import match_frame  # noqa: E402
@@ -105,7 +106,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("a", type=Path, help="predictions file of the first detector")
     parser.add_argument("b", type=Path, help="predictions file of the second, on the same frames")
-    parser.add_argument("--draws", type=int, default=2000)
+    parser.add_argument("--draws", type=positive_int, default=2000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, help="write the result as JSON here")
     args = parser.parse_args(argv)
