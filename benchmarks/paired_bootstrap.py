@@ -80,11 +80,10 @@ def pooled_scores(videos: list[VideoMatches]) -> tuple[float, float]:
 
 def paired_bootstrap(a: dict[str, VideoMatches], b: dict[str, VideoMatches], draws: int,
                      seed: int = 0) -> dict[str, object]:
-    """Point estimates of both files on all videos and the bootstrap distribution of `a - b`."""
-    if a.keys() != b.keys():
-        raise SystemExit(f"the two files score different videos ({len(a.keys() ^ b.keys())} apart)")
+    """Point estimates of both files on all videos and the bootstrap distribution of `a - b`; `a` and `b`
+    hold the same videos (`main` checks that they score the same frames)."""
     names = sorted(a)
-    groups = [[n for n in names if is_confuser(n)], [n for n in names if not is_confuser(n)]]
+    groups = [[n for n in names if a[n].confuser], [n for n in names if not a[n].confuser]]
     rng = np.random.default_rng(seed)
     diffs = np.zeros((draws, 2))
     for d in range(draws):
