@@ -11,7 +11,7 @@ import importlib
 import sys
 from typing import NoReturn
 
-from .errors import TransVisDroneError
+from .errors import TransVisDroneError, one_line
 from .threads import prefer_passive_wait
 
 DESCRIPTION = ("Find drones in the video of a flying camera with TransVisDrone, a spatio-temporal transformer "
@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except (TransVisDroneError, FileNotFoundError) as err:
-        print(f"transvisdrone {args.command}: error: {err}", file=sys.stderr)
+        print(f"transvisdrone {args.command}: error: {one_line(str(err), 2000)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"transvisdrone {args.command}: interrupted", file=sys.stderr)

@@ -15,7 +15,8 @@ from typing import Any, TypeVar
 
 import yaml
 
-from .errors import ConfigError
+from .errors import ConfigError, reading
+from .json_file import parse_json
 
 #: YOLOv5 v6.0 (depth multiple, width multiple) per scale.
 SCALES: dict[str, tuple[float, float]] = {
@@ -170,7 +171,7 @@ class ModelConfig:
 
     @classmethod
     def from_json(cls, text: str) -> ModelConfig:
-        return from_dict(cls, json.loads(text))
+        return from_dict(cls, parse_json(text))
 
 
 #: Bounds of a `ModelConfig`: anything beyond them is refused before a module is built, so that a
@@ -239,10 +240,8 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{path}: file not found")
-    try:
+    with reading(path, ConfigError, "YAML file"):
         data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: invalid YAML: {err}") from None
     if data is None:
         return {}
     if not isinstance(data, dict):

@@ -1,4 +1,9 @@
-"""Reading a user's JSON file (plain or `.gz`), bounded and with errors that name the file."""
+"""Reading JSON a user may have received (files, `.gz` files, metadata strings), bounded.
+
+Every parse goes through `parse_json`, which refuses what Python's own parser would turn into a
+deep recursion, a slow or over-long number, or a value that is not JSON (NaN, Infinity) before any
+caller sees it. `read_json` adds the file's boundary: whatever goes wrong, one `DataError` naming it.
+"""
 
 from __future__ import annotations
 
@@ -6,12 +11,17 @@ import gzip
 import json
 from pathlib import Path
 
-from .errors import DataError
+from .errors import DataError, InputLimitError, reading
 
 #: A compressed file may expand to at most this many bytes plus `MAX_EXPANSION` times its own size:
 #: JSON and crop arrays compress 2-30x, a decompression bomb thousands of times.
 EXPANSION_ALLOWANCE = 64 << 20
 MAX_EXPANSION = 100
+
+#: Deepest nesting of arrays and objects accepted (this package's files nest at most 6 deep).
+MAX_DEPTH = 64
+#: Longest number accepted, in characters (an int64 has 20, a float's shortest repr at most 24).
+MAX_NUMBER_CHARS = 40
 
 
 def check_expansion(path: Path, decompressed_bytes: int) -> None:
@@ -20,6 +30,47 @@ def check_expansion(path: Path, decompressed_bytes: int) -> None:
     if decompressed_bytes > limit:
         raise DataError(f"{path}: decompresses to more than {limit >> 20} MB, over {MAX_EXPANSION} times its "
                         f"own size (a decompression bomb?)")
+
+
+def _number(text: str, convert: type) -> int | float:
+    if len(text) > MAX_NUMBER_CHARS:
+        raise InputLimitError(f"a number of {len(text)} characters (at most {MAX_NUMBER_CHARS})")
+    return convert(text)
+
+
+def _refuse_constant(name: str) -> None:
+    raise InputLimitError(f"{name} is not a JSON number")
+
+
+def _check_depth(document: object) -> None:
+    """Refuse nesting deeper than `MAX_DEPTH` (iteratively: the check itself never recurses)."""
+    stack = [(document, 1)]
+    while stack:
+        value, depth = stack.pop()
+        children = value.values() if isinstance(value, dict) else value if isinstance(value, list) else ()
+        for child in children:
+            if isinstance(child, dict | list):
+                if depth + 1 > MAX_DEPTH:
+                    raise InputLimitError(f"nested more than {MAX_DEPTH} levels deep")
+                stack.append((child, depth + 1))
+
+
+def parse_json(text: str | bytes) -> object:
+    """The JSON document `text`, within the bounds above.
+
+    Raises:
+        InputLimitError: Invalid JSON (with line and column), nesting beyond `MAX_DEPTH`, a number
+            longer than `MAX_NUMBER_CHARS`, NaN or Infinity.
+    """
+    try:
+        document = json.loads(text, parse_int=lambda s: _number(s, int), parse_float=lambda s: _number(s, float),
+                              parse_constant=_refuse_constant)
+    except json.JSONDecodeError as err:
+        raise InputLimitError(f"not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})") from None
+    except RecursionError:
+        raise InputLimitError(f"nested more than {MAX_DEPTH} levels deep") from None
+    _check_depth(document)
+    return document
 
 
 def _read_gzip(path: Path) -> bytes:
@@ -33,7 +84,7 @@ def _read_gzip(path: Path) -> bytes:
 
 
 def read_json(path: str | Path, what: str) -> object:
-    """The JSON document in `path` (gzip-compressed when the name ends in `.gz`).
+    """The JSON document in `path` (gzip-compressed when the name ends in `.gz`), via `parse_json`.
 
     Args:
         what: What the file is, for errors ("predictions", "ground-truth").
@@ -44,12 +95,6 @@ def read_json(path: str | Path, what: str) -> object:
     path = Path(path)
     if not path.is_file():
         raise DataError(f"{path}: no such {what} file")
-    try:
+    with reading(path, DataError, f"{what} JSON"):
         data = _read_gzip(path) if path.suffix == ".gz" else path.read_bytes()
-        return json.loads(data.decode("utf-8"))
-    except json.JSONDecodeError as err:
-        raise DataError(f"{path}: not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})") from None
-    except RecursionError:
-        raise DataError(f"{path}: JSON nested too deeply to read") from None
-    except (OSError, EOFError, UnicodeDecodeError) as err:
-        raise DataError(f"{path}: cannot be read ({err})") from None
+        return parse_json(data.decode("utf-8"))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import tempfile
 import warnings
@@ -13,7 +12,7 @@ import torch
 from safetensors.torch import save_file
 
 from ..config import ModelConfig
-from ..errors import ConfigError, WeightsError
+from ..errors import WeightsError, one_line, reading
 from ..models import TransVisDrone, build_model
 from .safetensors_file import check_shapes, load_tensors, meta_shapes, read_header
 from .setup import InferenceSetup
@@ -43,14 +42,8 @@ def weights_or_shipped(path: str | Path | None) -> Path:
 
 def inference_setup(path: str | Path) -> InferenceSetup:
     """The `InferenceSetup` a weights file carries: its input size, native-resolution flag and verifier."""
-    return _setup_of(path, read_metadata(path))
-
-
-def _setup_of(path: str | Path, meta: dict[str, str]) -> InferenceSetup:
-    try:
-        return InferenceSetup.from_metadata(meta)
-    except WeightsError as err:
-        raise WeightsError(f"{path}: {err}") from None
+    with reading(path, WeightsError, "weights file"):
+        return InferenceSetup.from_metadata(read_metadata(path))
 
 
 def atomic_write(path: str | Path, write: Callable[[str], None]) -> None:
@@ -101,23 +94,27 @@ def load_weights(path: str | Path, map_location: str | torch.device = "cpu") -> 
 
     The config is validated and its tensor shapes compared with the file's before any tensor is read.
     """
-    meta, shapes = _read_weights_header(path)
-    _setup_of(path, meta)
-    cfg = _config_of(path, meta)
-    check_shapes(path, meta_shapes(lambda: build_model(cfg)), shapes)
-    return cfg, load_tensors(path, map_location)
+    with reading(path, WeightsError, "weights file"):
+        meta, shapes = _read_weights_header(path)
+        InferenceSetup.from_metadata(meta)
+        cfg = _config_of(path, meta)
+        check_shapes(path, meta_shapes(lambda: build_model(cfg)), shapes)
+        return cfg, load_tensors(path, map_location)
 
 
 def model_config(path: str | Path) -> ModelConfig:
     """The validated `ModelConfig` a weights file carries, read from its header alone."""
-    return _config_of(path, read_metadata(path))
+    with reading(path, WeightsError, "weights file"):
+        return _config_of(path, read_metadata(path))
 
 
 def _config_of(path: str | Path, meta: dict[str, str]) -> ModelConfig:
-    try:
-        return ModelConfig.from_json(meta["model_config"])
-    except (ConfigError, json.JSONDecodeError, TypeError, ValueError) as err:
-        raise WeightsError(f"{path}: invalid model_config metadata: {err}") from None
+    """The validated config of `meta`; any failure is a WeightsError that says the config is invalid."""
+    with reading(path, WeightsError, "model_config metadata"):
+        try:
+            return ModelConfig.from_json(meta["model_config"])
+        except Exception as err:  # noqa: BLE001 - config validation's boundary: say which entry is wrong
+            raise WeightsError(f"{path}: invalid model_config metadata: {one_line(str(err))}") from None
 
 
 def model_from_weights(path: str | Path, map_location: str | torch.device = "cpu") -> TransVisDrone:

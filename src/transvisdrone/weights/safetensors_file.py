@@ -1,10 +1,11 @@
 """Reading this package's safetensors files (detector weights, verifiers) safely and with clear errors.
 
 A file is checked in three steps before any tensor is allocated: the header is read (the
-safetensors library refuses headers over 100 MB and offsets beyond the file), the config in its
-metadata is validated, and the module that config describes is built on the `meta` device (no
-memory) so its tensor names and shapes can be compared with the header's. Only a file that
-matches is loaded, so memory stays within the file's own size.
+safetensors library refuses headers over 100 MB, offsets beyond the file and tensors whose bytes do
+not match their shape), the config in its metadata is parsed within `json_file.parse_json`'s bounds
+and validated, and the module that config describes is built on the `meta` device (no memory) so
+its tensor names and shapes can be compared with the header's. Only a file that matches is loaded,
+so memory stays within the file's own size.
 """
 
 from __future__ import annotations
@@ -13,10 +14,10 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
-from safetensors import SafetensorError, safe_open
+from safetensors import safe_open
 from safetensors.torch import load_file
 
-from ..errors import WeightsError
+from ..errors import WeightsError, one_line, reading
 
 
 def read_header(path: str | Path, kind: str) -> tuple[dict[str, str], dict[str, tuple[int, ...]]]:
@@ -34,10 +35,10 @@ def read_header(path: str | Path, kind: str) -> tuple[dict[str, str], dict[str, 
         with safe_open(str(path), framework="pt") as f:
             meta = f.metadata() or {}
             shapes = {name: tuple(f.get_slice(name).get_shape()) for name in f.keys()}
-    except (SafetensorError, OSError, ValueError) as err:
+    except Exception as err:  # noqa: BLE001 - the header's boundary: whatever the library raises
         hint = " (a pickled PyTorch/YOLOv5 checkpoint? convert it with `transvisdrone convert-yolov5`)" \
             if _looks_like_zip_or_pickle(path) else ""
-        raise WeightsError(f"{path}: not a readable safetensors file{hint}: {err}") from None
+        raise WeightsError(f"{path}: not a readable safetensors file{hint}: {one_line(str(err))}") from None
     return meta, shapes
 
 
@@ -68,7 +69,5 @@ def check_shapes(path: str | Path, expected: dict[str, tuple[int, ...]], found: 
 
 def load_tensors(path: str | Path, device: str | torch.device = "cpu") -> dict[str, torch.Tensor]:
     """All tensors of a safetensors file whose header has been checked."""
-    try:
+    with reading(path, WeightsError, "tensor data"):
         return load_file(str(path), device=str(device))
-    except (SafetensorError, OSError, ValueError, RuntimeError) as err:
-        raise WeightsError(f"{path}: corrupt or truncated tensor data: {err}") from None

@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from ..errors import WeightsError
+from ..json_file import parse_json
 
 SETUP_KEY = "inference"
 SETUP_VERSION = 1
@@ -63,16 +64,14 @@ class InferenceSetup:
 
         Raises:
             WeightsError: A malformed entry, an unknown version or unknown keys.
+            InputLimitError: An entry that is not JSON, or beyond `json_file.parse_json`'s bounds.
         """
         if SETUP_KEY not in meta:
             size = meta.get("img_size", "640")
             if not size.isdigit():
                 raise WeightsError(f"img_size metadata must be an integer, got {size!r:.40}")
             return cls(int(size), meta.get("native_windows") == "true")
-        try:
-            values = json.loads(meta[SETUP_KEY])
-        except json.JSONDecodeError as err:
-            raise WeightsError(f"inference metadata is not JSON: {err}") from None
+        values = parse_json(meta[SETUP_KEY])
         if not isinstance(values, dict) or values.pop("version", None) != SETUP_VERSION:
             raise WeightsError(f"inference metadata must be an object of version {SETUP_VERSION}")
         unknown = sorted(set(values) - {"img_size", "native_resolution", "verifier"})

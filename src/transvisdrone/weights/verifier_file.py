@@ -10,7 +10,8 @@ import torch
 from safetensors.torch import save_file
 
 from ..config import from_dict
-from ..errors import ConfigError, WeightsError
+from ..errors import WeightsError, one_line, reading
+from ..json_file import parse_json
 from ..models.verifier import ClipVerifier, VerifierConfig
 from .format import atomic_write, state_tensors
 from .safetensors_file import check_shapes, load_tensors, meta_shapes, read_header
@@ -43,18 +44,19 @@ def load_verifier(path: str | Path, map_location: str | torch.device = "cpu") ->
     Raises:
         WeightsError: Missing file, not a verifier file, or tensors that do not match its config.
     """
-    meta, shapes = read_header(path, "verifier file")
-    if meta.get("format") != FORMAT_NAME:
-        raise WeightsError(f"{path}: a safetensors file, but not a transvisdrone verifier "
-                           f"(format {meta.get('format')!r}; detector weights go to --weights)")
-    try:
-        cfg = from_dict(VerifierConfig, json.loads(meta["verifier_config"]))
-    except (KeyError, json.JSONDecodeError, ConfigError, TypeError) as err:
-        raise WeightsError(f"{path}: invalid verifier_config metadata: {err}") from None
-    check_shapes(path, meta_shapes(lambda: ClipVerifier(cfg)), shapes)
-    model = ClipVerifier(cfg)
-    model.load_state_dict(load_tensors(path, map_location))
-    return model.to(map_location).eval()
+    with reading(path, WeightsError, "verifier file"):
+        meta, shapes = read_header(path, "verifier file")
+        if meta.get("format") != FORMAT_NAME:
+            raise WeightsError(f"{path}: a safetensors file, but not a transvisdrone verifier "
+                               f"(format {one_line(repr(meta.get('format')), 80)}; detector weights go to --weights)")
+        try:
+            cfg = from_dict(VerifierConfig, parse_json(meta["verifier_config"]))
+        except Exception as err:  # noqa: BLE001 - config validation's boundary: say which entry is wrong
+            raise WeightsError(f"{path}: invalid verifier_config metadata: {one_line(str(err))}") from None
+        check_shapes(path, meta_shapes(lambda: ClipVerifier(cfg)), shapes)
+        model = ClipVerifier(cfg)
+        model.load_state_dict(load_tensors(path, map_location))
+        return model.to(map_location).eval()
 
 
 
