@@ -2,7 +2,8 @@
 
 `last.ckpt` may come from anyone (a shared run folder), so it is read by
 `weights.torch_checkpoint.read_torch_checkpoint`, which rebuilds tensors and plain values only, and its
-layout, configs and model tensor shapes are checked before a model is built from it.
+layout, configs, model tensor shapes and run state are checked before a model is built from it
+(`resume_checks`; the optimizer and scaler states are checked against the trainer's own).
 """
 
 from __future__ import annotations
@@ -13,11 +14,12 @@ from typing import Any
 import torch
 
 from ..config import ModelConfig, from_dict
-from ..errors import ConfigError, WeightsError
+from ..errors import WeightsError, one_line, reading
 from ..models import build_model
 from ..weights.format import atomic_write
-from ..weights.safetensors_file import check_shapes, meta_shapes
+from ..weights.safetensors_file import meta_shapes
 from ..weights.torch_checkpoint import read_torch_checkpoint
+from .resume_checks import check_run_state
 from .train_config import TrainConfig
 
 
@@ -40,23 +42,21 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
         WeightsError: A missing, corrupt or hostile file, a wrong layout, invalid configs, or model
             tensors that do not match the stored model config.
     """
-    state = read_torch_checkpoint(path)
-    if not isinstance(state, dict):
-        raise WeightsError(f"{path}: not a transvisdrone training checkpoint (holds {type(state).__name__})")
-    for key, kind in CHECKPOINT_LAYOUT.items():
-        if not isinstance(state.get(key), kind):
-            raise WeightsError(f"{path}: not a transvisdrone training checkpoint ({key!r} missing or "
-                               f"of type {type(state.get(key)).__name__})")
-    try:
-        cfg = ModelConfig.from_json(state["model_config"])
-        from_dict(TrainConfig, state["train_config"])
-    except (ConfigError, TypeError, ValueError) as err:
-        raise WeightsError(f"{path}: invalid configuration in the checkpoint: {err}") from None
-    tensors = state["model"]
-    if not all(isinstance(v, torch.Tensor) for v in tensors.values()):
-        raise WeightsError(f"{path}: the checkpoint's model state holds values that are not tensors")
-    check_shapes(path, meta_shapes(lambda: build_model(cfg)), {k: tuple(v.shape) for k, v in tensors.items()})
-    return state
+    with reading(path, WeightsError, "training checkpoint"):
+        state = read_torch_checkpoint(path)
+        if not isinstance(state, dict) or not all(isinstance(key, str) for key in state):
+            raise WeightsError(f"{path}: not a transvisdrone training checkpoint (holds a {type(state).__name__})")
+        for key, kind in CHECKPOINT_LAYOUT.items():
+            if not isinstance(state.get(key), kind):
+                raise WeightsError(f"{path}: not a transvisdrone training checkpoint ({key!r} missing or "
+                                   f"of type {type(state.get(key)).__name__})")
+        try:
+            cfg = ModelConfig.from_json(state["model_config"])
+            from_dict(TrainConfig, state["train_config"])
+        except Exception as err:  # noqa: BLE001 - config validation's boundary: say which part is wrong
+            raise WeightsError(f"{path}: invalid configuration in the checkpoint: {one_line(str(err))}") from None
+        check_run_state(path, state, meta_shapes(lambda: build_model(cfg)))
+        return state
 
 
 def rng_state() -> dict[str, Any]:

@@ -27,6 +27,7 @@ from . import run_log
 from .checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from .distributed import DistInfo, mean_over_processes
 from .optim import ModelEMA, learning_rate, parameter_groups
+from .resume_checks import check_optimizer_state, check_scaler_state
 from .setup import build_datasets, build_loss, freeze_norm_layers, initial_model, initial_state, train_loader
 from .train_config import TrainConfig
 from .validate import validate
@@ -91,6 +92,8 @@ class Trainer:
         return DistributedDataParallel(net, device_ids=[self.device.index] if self.device.index is not None else None)
 
     def _restore(self, state: dict) -> None:
+        check_optimizer_state(self.out / "last.ckpt", state["optimizer"], self.optimizer)
+        check_scaler_state(self.out / "last.ckpt", state["scaler"], self.scaler)
         self.model.load_state_dict(state["model"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.scaler.load_state_dict(state["scaler"])
