@@ -23,7 +23,8 @@ from .weights.setup import InferenceSetup
 from .weights.verifier_file import chosen_verifier, load_verifier
 
 if TYPE_CHECKING:
-    from .stream.engine import FrameResult
+    from .stream.engine import FrameResult, StreamingDetector
+    from .stream.tracker import ByteTracker
 
 
 class Detector:
@@ -122,11 +123,33 @@ class Detector:
             results += runner.detect([level[:, index] for level in feats], [box] * len(clips), images)
         return results
 
+    def stream_engine(self, img_size: int | None = None, conf: float = 0.25, iou: float = 0.45,
+                      max_detections: int = 300, track: bool = False, cache_layers: bool = False,
+                      classes: Sequence[int | str] | None = None, augment: bool = False,
+                      track_low_conf: float | None = None) -> tuple[StreamingDetector, ByteTracker | None]:
+        """The streaming engine and tracker `stream` runs, built (and its options checked) at once.
+
+        Raises:
+            ConfigError: An option the model cannot run (`cache_layers` on a non-causal model, an unknown class).
+        """
+        from .stream.engine import StreamingDetector
+        from .stream.tracker import ByteTracker
+
+        tracker = ByteTracker.for_threshold(conf, track_low_conf) if track else None
+        engine = StreamingDetector.from_model(self.model, cache_layers=cache_layers,
+                                              img_size=self.setup.input_size(img_size),
+                                              conf=tracker.low if tracker else conf, iou=iou,
+                                              max_detections=max_detections, classes=self.cfg.class_indices(classes),
+                                              augment=augment, verifier=self.verifier)
+        return engine, tracker
+
     def stream(self, source: str | int | Path | Iterable[np.ndarray], img_size: int | None = None, conf: float = 0.25,
                iou: float = 0.45, max_detections: int = 300, track: bool = False,
                cache_layers: bool = False, classes: Sequence[int | str] | None = None,
                augment: bool = False, track_low_conf: float | None = None) -> Iterator[FrameResult]:
         """Detect frame by frame as frames arrive, each on its causal clip (`stream.engine.StreamingDetector`).
+
+        The options are checked when `stream` is called, before any frame is read.
 
         Args:
             source: Video file, frame folder or glob, camera index, stream URL, or BGR frames.
@@ -141,15 +164,16 @@ class Detector:
         Yields:
             One `stream.engine.FrameResult` per frame, boxes in original-frame pixels.
         """
-        from .stream.engine import StreamingDetector, stream_frames
-        from .stream.sources import open_source
-        from .stream.tracker import ByteTracker
+        engine, tracker = self.stream_engine(img_size, conf, iou, max_detections, track, cache_layers, classes,
+                                             augment, track_low_conf)
+        return _stream(engine, source, tracker, track_low_conf)
 
-        tracker = ByteTracker.for_threshold(conf, track_low_conf) if track else None
-        engine = StreamingDetector.from_model(self.model, cache_layers=cache_layers,
-                                              img_size=self.setup.input_size(img_size),
-                                              conf=tracker.low if tracker else conf, iou=iou,
-                                              max_detections=max_detections, classes=self.cfg.class_indices(classes),
-                                              augment=augment, verifier=self.verifier)
-        with open_source(source) as frames:
-            yield from stream_frames(engine, frames, tracker, track_low_conf)
+
+def _stream(engine: StreamingDetector, source: str | int | Path | Iterable[np.ndarray],
+            tracker: ByteTracker | None, track_low_conf: float | None) -> Iterator[FrameResult]:
+    """`stream.engine.stream_frames` over `source`, opened here and closed at the end."""
+    from .stream.engine import stream_frames
+    from .stream.sources import open_source
+
+    with open_source(source) as frames:
+        yield from stream_frames(engine, frames, tracker, track_low_conf)

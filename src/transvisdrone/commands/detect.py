@@ -10,14 +10,16 @@ from typing import TYPE_CHECKING
 
 from ..stream.writers import FORMATS
 from .options import device, img_size, positive_int, probability
+from .run_summary import run_settings
 from .threads_args import add_threads_argument, apply_threads
 from .verifier_args import add_verifier_arguments, verifier_choice
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Iterator
+    from collections.abc import Iterator
 
-    from ..stream.engine import FrameResult
+    from ..stream.engine import FrameResult, StreamingDetector
     from ..stream.sources import FrameSource
+    from ..stream.tracker import ByteTracker
 
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
@@ -46,51 +48,69 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
                         "that continue a track")
     p.add_argument("--device", type=device, default="cpu", help="cpu, cuda, cuda:N or mps (default cpu)")
     p.add_argument("--backend", choices=("torch", "onnxruntime"), default="torch",
-                   help="run the PyTorch weights or an ONNX export (default torch)")
+                   help="run the PyTorch weights or an ONNX export (default torch); an export runs the frames "
+                        "it was exported for (export --frame-size) and the verifier it names")
     p.add_argument("--cache-layers", action="store_true",
                    help="causal models: cache every temporal layer (faster; not identical to the clip model)")
     p.add_argument("--augment", action="store_true",
                    help="horizontal-flip test-time augmentation (each frame and its mirror; twice the compute; "
                         "--backend torch)")
     add_verifier_arguments(p)
+    p.add_argument("--on-bad-frame", choices=("stop", "skip"), default="stop",
+                   help="an image of a frame folder that cannot be read: stop with an error naming it (default), "
+                        "or skip it (each skipped frame is named, and counted in the summary)")
     p.add_argument("--max-frames", type=positive_int, default=None, help="stop after this many frames")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_threads_argument(p, "stream")
     p.set_defaults(func=run)
 
 
-def _prepare(args: argparse.Namespace) -> tuple[Callable[[FrameSource], Iterator[FrameResult]], list[str]]:
-    """Load the model and check the backend before any frame is read: (a function that streams a
-    source's results, the class names). `Detector.stream` on the PyTorch backend, the engine on an
-    onnxruntime export."""
-    if args.backend == "torch":
-        from ..api import Detector
-
-        detector = Detector.from_weights(args.weights, args.device, verifier_choice(args))
-
-        def results(source: FrameSource) -> Iterator[FrameResult]:
-            return detector.stream(source, args.img, args.conf, args.iou, track=args.track,
-                                   cache_layers=args.cache_layers, classes=args.classes, augment=args.augment,
-                                   track_low_conf=args.track_low_conf)
-
-        return results, detector.cfg.names
-    from ..errors import ConfigError
-    from ..export.onnx_backend import OnnxStreamBackend
-    from ..stream.engine import StreamingDetector, stream_frames
+def _prepare(args: argparse.Namespace) -> tuple[StreamingDetector, ByteTracker | None, list[str], Path | None]:
+    """Load the model and check every option against it before any frame is read or file opened:
+    (the streaming engine, the tracker or None, the class names, the verifier file or None)."""
     from ..stream.tracker import ByteTracker
     from ..weights.verifier_file import load_verifier
 
+    choice = verifier_choice(args)
+    if args.backend == "torch":
+        from ..api import Detector
+        from ..weights.format import inference_setup, weights_or_shipped
+        from ..weights.verifier_file import chosen_verifier
+
+        weights = weights_or_shipped(args.weights)
+        verifier = chosen_verifier(weights, inference_setup(weights), choice)
+        detector = Detector.from_weights(weights, args.device, verifier or False)
+        engine, tracker = detector.stream_engine(args.img, args.conf, args.iou, track=args.track,
+                                                 cache_layers=args.cache_layers, classes=args.classes,
+                                                 augment=args.augment, track_low_conf=args.track_low_conf)
+        return engine, tracker, detector.cfg.names, verifier
+    from ..errors import ConfigError
+    from ..export.onnx_backend import OnnxStreamBackend
+    from ..stream.engine import StreamingDetector
+
     if args.weights is None:
         raise ConfigError("--backend onnxruntime needs --weights: an export's .onnx.json or its folder")
-    if args.augment:
-        raise ConfigError("--augment runs on --backend torch only")
+    for flag, given in (("--augment", args.augment), ("--cache-layers", args.cache_layers)):
+        if given:
+            raise ConfigError(f"{flag} runs on --backend torch only")
     backend = OnnxStreamBackend(args.weights, args.device)
-    choice = verifier_choice(args)
-    verifier = load_verifier(choice, args.device) if isinstance(choice, Path) else None
+    verifier = backend.verifier_file if choice is True else choice or None
     tracker = ByteTracker.for_threshold(args.conf, args.track_low_conf) if args.track else None
-    engine = StreamingDetector(backend, img_size=args.img or 640, conf=tracker.low if tracker else args.conf,
-                               iou=args.iou, classes=backend.cfg.class_indices(args.classes), verifier=verifier)
-    return (lambda source: stream_frames(engine, source, tracker, args.track_low_conf)), backend.cfg.names
+    engine = StreamingDetector(backend, conf=tracker.low if tracker else args.conf, iou=args.iou,
+                               classes=backend.cfg.class_indices(args.classes),
+                               verifier=load_verifier(verifier, args.device) if verifier else None)
+    return engine, tracker, backend.cfg.names, verifier
+
+
+def _first(results: Iterator[FrameResult], source: FrameSource) -> FrameResult | None:
+    """The first result, before any output is opened: a frame the engine refuses stops the run cleanly."""
+    from ..errors import ConfigError
+
+    try:
+        return next(results, None)
+    except ConfigError as err:
+        source.close()
+        raise ConfigError(f"{source.name}: {err}") from None
 
 
 def _written_threshold(args: argparse.Namespace) -> float:
@@ -107,19 +127,24 @@ def _written_threshold(args: argparse.Namespace) -> float:
 
 
 def run(args: argparse.Namespace) -> int:
-    from itertools import islice
+    from itertools import chain, islice
 
     from tqdm import tqdm
 
+    from ..inference.scale_check import scale_warning
+    from ..stream.engine import stream_frames
     from ..stream.sources import open_source
     from ..stream.video_writer import AnnotatedVideo
     from ..stream.writers import open_writer
 
     written = _written_threshold(args)
     apply_threads(args.threads, "stream")
-    stream, names = _prepare(args)
-    source = open_source(args.source)
-    results = stream(source)
+    engine, tracker, names, verifier = _prepare(args)
+    source = open_source(args.source, on_bad_frame=args.on_bad_frame)
+    results = stream_frames(engine, source, tracker, args.track_low_conf)
+    first = _first(results, source)
+    if first is not None and (warning := scale_warning(first.image.shape[:2], engine.img_size, source.name)):
+        print(warning, file=sys.stderr)
     out = Path(args.out)
     writer = open_writer(args.format, out, source.name, names)
     video = AnnotatedVideo(out / f"{source.name}.mp4", source.fps, names) if args.save_video else None
@@ -127,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
     bar = tqdm(total=total, unit="frame", desc=source.name, disable=args.no_progress, file=sys.stderr)
     count, start, interrupted = 0, time.perf_counter(), False
     try:
-        for result in islice(results, args.max_frames):
+        for result in islice(chain([first] if first is not None else [], results), args.max_frames):
             writer.write(result)
             if video is not None:
                 video.write(result)
@@ -145,7 +170,8 @@ def run(args: argparse.Namespace) -> int:
             video.close()
     elapsed = time.perf_counter() - start
     dropped = f", {source.dropped} dropped" if source.live else ""
-    print(f"{source.name}: {count} frames in {elapsed:.1f} s ({count / max(elapsed, 1e-9):.1f} FPS{dropped})"
-          f"{' (interrupted)' if interrupted else ''}; detections scored >= {written:g}: {writer.path}"
-          + (f"; video: {video.path}" if video is not None else ""))
+    skipped = f", {len(source.unreadable)} unreadable skipped" if source.unreadable else ""
+    print(f"{source.name}: {count} frames in {elapsed:.1f} s ({count / max(elapsed, 1e-9):.1f} FPS{dropped}{skipped})"
+          f"{' (interrupted)' if interrupted else ''}; {run_settings(args.backend, engine.img_size, verifier, engine.input_size())}; "
+          f"detections scored >= {written:g}: {writer.path}" + (f"; video: {video.path}" if video is not None else ""))
     return 130 if interrupted and not source.live else 0

@@ -76,6 +76,14 @@ def img_size(text: str) -> int:
     return rounded
 
 
+def frame_size(text: str) -> tuple[int, int]:
+    """A frame size `WxH` in pixels (`1920x1080`) -> (width, height)."""
+    match = re.fullmatch(r"(\d+)[xX](\d+)", text)
+    if not match or min(int(match[1]), int(match[2])) < 1:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels (e.g. 1920x1080), got {text!r}")
+    return int(match[1]), int(match[2])
+
+
 def _check_available(name: str) -> None:
     """Refuse an accelerator that this machine's PyTorch cannot use."""
     import torch

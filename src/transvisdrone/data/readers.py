@@ -19,7 +19,7 @@ from ..errors import DataError
 from .cache import CacheMeta, ensure_cache, open_capture, open_frames
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".mpg", ".mpeg", ".wmv")
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 _NUMBER = re.compile(r"(\d+)")
 
 
@@ -162,6 +162,11 @@ class VideoFileReader:
             self._cap.release()
         self._cap, self._next, self._memmap = None, 0, None
         self._recent.clear()
+
+
+def has_frame_number(path: Path) -> bool:
+    """Whether an image file name holds a frame number (a run of digits)."""
+    return _NUMBER.search(path.stem) is not None
 
 
 def frame_number(path: Path) -> int:

@@ -11,10 +11,15 @@ Files written to the output folder, for a model named NAME:
   the last T frames Tensor[B, T, C_l, H_l, W_l] (oldest first) -> per level raw
   Tensor[B, A, H_l, W_l, K].
 - `NAME.onnx.json`: the manifest `export.onnx_backend.OnnxStreamBackend` reads (model config, input
-  size, dtype, file and tensor names, the errors measured at export).
+  size, dtype, file and tensor names, the errors measured at export, the verifier).
+- The verifier the weights name (`verifier`), copied beside the graphs: it runs in PyTorch.
 
 The input size is fixed (window padding and the attention masks depend on it); the batch is
-dynamic with `dynamic_batch`. Each graph is run with onnxruntime on random input and compared
+dynamic with `dynamic_batch`. PyTorch letterboxes a frame to the smallest multiple of the stride
+around it (a 640x512 frame at 320 px: 320x256), and the detector is not invariant to the padding
+(a 320x320 input adds 32 grey rows above and below the frame, which the convolutions and attention
+windows see), so an export gives PyTorch's detections only for frames whose letterbox is its input:
+`frame_size` exports the input of frames of that size, the default a square `img_size` input. Each graph is run with onnxruntime on random input and compared
 with PyTorch in fp32: to 1e-4 (absolute and relative) for fp32 graphs, to 2e-2 for fp16 ones.
 """
 
@@ -22,6 +27,7 @@ from __future__ import annotations
 
 import copy
 import json
+import shutil
 import warnings
 from pathlib import Path
 
@@ -29,6 +35,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..data.letterbox import letterbox_params
 from ..errors import TransVisDroneError
 from ..models import TransVisDrone
 from ..models.newest_frame import newest_frame_block, plan_block
@@ -132,18 +139,30 @@ def _check(path: Path, module: nn.Module, args: tuple[torch.Tensor, ...], inputs
     return worst
 
 
+def export_input_size(img_size: int, stride: int, frame_size: tuple[int, int] | None = None) -> tuple[int, int]:
+    """The (height, width) network input of an export: PyTorch's letterbox of `frame_size` (h, w) frames
+    at `img_size` on the longer side, or `img_size` x `img_size` without a frame size."""
+    if frame_size is None:
+        return img_size, img_size
+    return letterbox_params(frame_size, img_size, stride, square=False).input_size
+
+
 def export_onnx(model: TransVisDrone, out_dir: str | Path, name: str = "model", img_size: int = 640,
-                half: bool = False, dynamic_batch: bool = False, opset: int = 17) -> Path:
+                half: bool = False, dynamic_batch: bool = False, opset: int = 17,
+                frame_size: tuple[int, int] | None = None, verifier: Path | None = None) -> Path:
     """Write the clip model and the two streaming parts as ONNX, checked against PyTorch.
 
     Args:
         model: The detector (CPU; put in eval mode).
         out_dir: Output folder (created).
         name: File name stem.
-        img_size: Square network input, a multiple of the coarsest stride (e.g. 640).
+        img_size: Longer side of the network input, a multiple of the coarsest stride (e.g. 640).
         half: Export fp16 graphs (for GPUs / TensorRT); checked against fp32 PyTorch.
         dynamic_batch: Make the batch dimension dynamic (several streams per call).
         opset: ONNX opset.
+        frame_size: (height, width) of the frames the export will run: its input is then the letterbox
+            PyTorch gives them (`export_input_size`); None: a square `img_size` input.
+        verifier: A verifier file to copy beside the graphs and name in the manifest (None: none).
 
     Returns:
         The manifest path `<out_dir>/<name>.onnx.json`.
@@ -160,6 +179,7 @@ def export_onnx(model: TransVisDrone, out_dir: str | Path, name: str = "model", 
     stride = max(model.strides)
     if img_size % stride:
         raise ExportError(f"--img must be a multiple of {stride}, got {img_size}")
+    in_h, in_w = export_input_size(img_size, stride, frame_size)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     model = copy.deepcopy(model).cpu().float().eval()
@@ -168,7 +188,7 @@ def export_onnx(model: TransVisDrone, out_dir: str | Path, name: str = "model", 
     levels = [f"level{i}" for i in range(len(model.strides))]
     raw = [f"raw{i}" for i in range(len(model.strides))]
     gen = torch.Generator().manual_seed(0)
-    clips = torch.rand(batch, t, 3, img_size, img_size, generator=gen)
+    clips = torch.rand(batch, t, 3, in_h, in_w, generator=gen)
     with torch.no_grad():  # inference-mode tensors cannot be traced
         feats = [f.view(batch, t, *f.shape[1:]) for f in model.extract(clips.flatten(0, 1))]
     exported = copy.deepcopy(model).to(dtype)
@@ -180,8 +200,12 @@ def export_onnx(model: TransVisDrone, out_dir: str | Path, name: str = "model", 
                 dynamic_batch, opset)
         errors[part] = _check(path, _part(part, model, sizes), args, inputs, "float16" if half else "float32")
         files[part] = path.name
+    if verifier is not None and (out_dir / verifier.name).resolve() != Path(verifier).resolve():
+        shutil.copyfile(verifier, out_dir / verifier.name)
     manifest = {"format": FORMAT, "version": 1, "model_config": model.cfg.to_dict(),
-                "input_size": [img_size, img_size], "dtype": "float16" if half else "float32",
+                "input_size": [in_h, in_w], "img_size": img_size,
+                "frame_size": None if frame_size is None else list(frame_size),
+                "verifier": None if verifier is None else verifier.name, "dtype": "float16" if half else "float32",
                 "dynamic_batch": dynamic_batch, "files": files,
                 "inputs": {"clip": "clips", "frame": "frames", "temporal": levels},
                 "feature_shapes": [list(f.shape[2:]) for f in feats], "max_abs_error": errors}

@@ -2,7 +2,9 @@
 
 The ring buffer holds each level's features of the last T frames; per new frame the frame part
 runs once and the temporal part (temporal blocks + head for the newest frame) over the ring, so
-`StreamingDetector` gives the same detections as with the PyTorch model.
+`StreamingDetector` gives the same detections as with the PyTorch model, for the frames whose
+letterbox is the export's input (the engine refuses others, `export.onnx`). The verifier an export
+names (copied beside its graphs) runs in PyTorch.
 """
 
 from __future__ import annotations
@@ -49,6 +51,10 @@ class OnnxStreamBackend:
         threads: onnxruntime's intra-op threads; None for PyTorch's count (`torch.get_num_threads()`,
             which `threads.apply_threads` and the commands' `--threads` set).
 
+    Attributes:
+        input_size: The export's fixed (height, width) network input.
+        verifier_file: The verifier the export names, in its folder, or None.
+
     The temporal part includes the head, so `mix` returns raw head outputs and `head` passes
     them on; profiles count the head under "temporal".
     """
@@ -64,6 +70,11 @@ class OnnxStreamBackend:
         self.num_frames, self.strides = self.cfg.num_frames, self.cfg.strides
         self.decoder = raw_decoder(self.cfg)
         self.input_size = tuple(info["input_size"])
+        named = info.get("verifier")
+        self.verifier_file = None if named is None else folder / Path(named).name
+        if self.verifier_file is not None and not self.verifier_file.is_file():
+            raise WeightsError(f"{folder}: the verifier this export names, {self.verifier_file.name}, is missing "
+                               f"from its folder (export again, or run with --no-verifier)")
         self.np_dtype = np.float16 if info["dtype"] == "float16" else np.float32
         self.dynamic_batch = info["dynamic_batch"]
         self.device, self.dtype = torch.device("cpu"), torch.float32

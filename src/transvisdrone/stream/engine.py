@@ -104,11 +104,13 @@ class StreamingDetector:
         num_streams: Streams stepped together by `update`.
         img_size: Longer side of the network input in pixels (fixed by exported backends); None
             runs each stream at its frames' own size (weights trained on native windows).
+            An exported backend runs only frames whose letterbox is its fixed input: other frames
+            would give other detections than PyTorch (`export.onnx`), so they raise `ConfigError`.
         conf: Score threshold (of the fused score with a verifier); iou: NMS IoU threshold;
             max_detections: kept per frame.
         classes: Report only these class indices (None: all).
         square: Letterbox to img_size x img_size; default only for several streams (they are
-            batched, so their inputs must agree) and for fixed-size backends.
+            batched, so their inputs must agree).
         profile: Accumulate seconds per stage in `timings` (synchronising the device).
         augment: Horizontal-flip test-time augmentation (`inference.flip_tta`): the mirror images run as
             streams of their own, at twice the compute. PyTorch backend only.
@@ -129,7 +131,7 @@ class StreamingDetector:
         self.augment = augment
         self.num_streams = num_streams
         if backend.input_size is not None:
-            img_size, square = max(backend.input_size), True
+            img_size = max(backend.input_size)
         self.img_size = img_size
         self.square = num_streams > 1 if square is None else square
         self.settings = InferenceSettings(img_size, conf, iou, max_detections, num_streams,
@@ -159,6 +161,7 @@ class StreamingDetector:
         box = self._boxes[stream]
         if box is None:
             box = letterbox_params(frame.shape[:2], self.img_size, max(self.backend.strides), square=self.square)
+            self._check_fixed_input(frame, box)
             others = {b.input_size for b in self._boxes if b is not None}
             if others and box.input_size not in others:
                 raise DataError(f"stream {stream}: a {frame.shape[1]}x{frame.shape[0]} frame gives a network input "
@@ -168,6 +171,21 @@ class StreamingDetector:
             raise DataError(f"stream {stream}: frame of size {frame.shape[:2]} after frames of {box.orig_size}; "
                             f"reset the stream when its resolution changes")
         return box
+
+    def _check_fixed_input(self, frame: np.ndarray, box: Letterbox) -> None:
+        """Refuse a frame whose letterbox is not an exported backend's fixed input."""
+        fixed = self.backend.input_size
+        if fixed is None or tuple(box.input_size) == tuple(fixed):
+            return
+        (h, w), (in_h, in_w) = frame.shape[:2], box.input_size
+        raise ConfigError(f"{w}x{h} frames run at a {in_w}x{in_h} input in PyTorch ({self.img_size} px), but this "
+                          f"export's input is {fixed[1]}x{fixed[0]}, which would give other detections: export "
+                          f"with --frame-size {w}x{h}")
+
+    def input_size(self, stream: int = 0) -> tuple[int, int] | None:
+        """(height, width) of the network input `stream` runs at, None before its first frame."""
+        box = self._boxes[stream]
+        return None if box is None else box.input_size
 
     @torch.inference_mode()
     def update(self, frames: Sequence[np.ndarray]) -> list[Detections]:

@@ -9,6 +9,7 @@ frames leave gaps. A live source ends when it reports no frame for `timeout_s` s
 from __future__ import annotations
 
 import glob
+import sys
 import threading
 import time
 from abc import ABC, abstractmethod
@@ -19,7 +20,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..data.readers import IMAGE_SUFFIXES, VIDEO_SUFFIXES, ImageSequenceReader, frame_number
+from ..data.readers import IMAGE_SUFFIXES, VIDEO_SUFFIXES, ImageSequenceReader, frame_number, has_frame_number
 from ..errors import DataError
 
 
@@ -41,6 +42,7 @@ class FrameSource(ABC):
         num_frames: Frames to expect, None for live sources.
         live: True for cameras and stream URLs.
         dropped: Frames a live source delivered that were not processed.
+        unreadable: Names of the frames skipped because they could not be read (`on_bad_frame="skip"`).
     """
 
     name: str = "frames"
@@ -48,6 +50,7 @@ class FrameSource(ABC):
     num_frames: int | None = None
     live: bool = False
     dropped: int = 0
+    unreadable: tuple[str, ...] = ()
     _cap: cv2.VideoCapture | None = None
 
     @abstractmethod
@@ -105,15 +108,34 @@ class VideoFileSource(FrameSource):
 
 
 class ImageFilesSource(FrameSource):
-    """Image files in frame-number order (the data pipeline's `ImageSequenceReader`)."""
+    """Image files in frame-number order (the data pipeline's `ImageSequenceReader`).
 
-    def __init__(self, reader: ImageSequenceReader) -> None:
+    Args:
+        reader: The files, in order.
+        on_bad_frame: `stop`: an unreadable file (corrupt, or of another size) raises `DataError`
+            naming it; `skip`: it is left out with a warning on stderr and listed in `unreadable`
+            (the frame indices of the files after it stay their positions, leaving a gap).
+    """
+
+    def __init__(self, reader: ImageSequenceReader, on_bad_frame: str = "stop") -> None:
+        if on_bad_frame not in ("stop", "skip"):
+            raise ValueError(f"on_bad_frame must be 'stop' or 'skip', got {on_bad_frame!r}")
         self.reader, self.name, self.fps = reader, reader.name, reader.fps
         self.num_frames = reader.num_frames
+        self.on_bad_frame = on_bad_frame
+        self.unreadable = ()
 
     def __iter__(self) -> Iterator[SourceFrame]:
         for i, path in enumerate(self.reader.paths):
-            yield SourceFrame(i, path.name, self.reader.frame(i))
+            try:
+                image = self.reader.frame(i)
+            except DataError as err:
+                if self.on_bad_frame == "stop":
+                    raise DataError(f"{err} (detect --on-bad-frame skip skips such frames)") from None
+                print(f"WARNING skipped {err}", file=sys.stderr)
+                self.unreadable = (*self.unreadable, path.name)
+                continue
+            yield SourceFrame(i, path.name, image)
 
 
 class LiveSource(FrameSource):
@@ -178,20 +200,35 @@ class LiveSource(FrameSource):
         super().close()
 
 
-def _images(paths: list[Path], name: str) -> ImageFilesSource:
+def _images(paths: list[Path], name: str, on_bad_frame: str) -> ImageFilesSource:
+    """The images among `paths`, in frame-number order; files that are not images, and (where some
+    names hold a frame number) images without one, are left out with one warning naming them."""
     images = [p for p in paths if p.suffix.lower() in IMAGE_SUFFIXES]
     if not images:
         raise DataError(f"{name}: no image files ({', '.join(IMAGE_SUFFIXES)})")
-    return ImageFilesSource(ImageSequenceReader(name, sorted(images, key=lambda p: (frame_number(p), p.name))))
+    skipped = [f"{p.name} (not an image: {', '.join(IMAGE_SUFFIXES)})" for p in paths
+               if p.suffix.lower() not in IMAGE_SUFFIXES]
+    numbered = [p for p in images if has_frame_number(p)]
+    if numbered:
+        skipped += [f"{p.name} (no frame number in its name)" for p in images if not has_frame_number(p)]
+        images = sorted(numbered, key=lambda p: (frame_number(p), p.name))
+    else:  # no name holds a number (a single photo, say): their name order
+        images = sorted(images, key=lambda p: p.name)
+    if skipped:
+        shown = ", ".join(sorted(skipped)[:5]) + (f" and {len(skipped) - 5} more" if len(skipped) > 5 else "")
+        print(f"WARNING {name}: skipped {len(skipped)} of {len(paths)} files: {shown}", file=sys.stderr)
+    return ImageFilesSource(ImageSequenceReader(name, images), on_bad_frame)
 
 
-def open_source(source: str | int | Path | Iterable[np.ndarray], live_timeout_s: float = 5.0) -> FrameSource:
+def open_source(source: str | int | Path | Iterable[np.ndarray], live_timeout_s: float = 5.0,
+                on_bad_frame: str = "stop") -> FrameSource:
     """Open what `detect SOURCE` names.
 
     Args:
         source: A camera index (int or digits), a URL (`rtsp://`, `http://`, ...), a video file,
             a folder of frames, a glob of frames (`'clip/*.png'`), or an iterable of BGR arrays.
         live_timeout_s: How long a live source may deliver nothing before it counts as ended.
+        on_bad_frame: For image files: `stop` at an unreadable one, or `skip` it (`ImageFilesSource`).
 
     Raises:
         DataError: Nothing at that path, an unreadable video, no images, a camera that does not open.
@@ -207,16 +244,16 @@ def open_source(source: str | int | Path | Iterable[np.ndarray], live_timeout_s:
         return LiveSource(text, text.split("://", 1)[1].split("/")[0].replace(":", "_") or "stream", live_timeout_s)
     path = Path(text)
     if path.is_dir():
-        return _images(list(path.iterdir()), path.name)
+        return _images(sorted(path.iterdir()), path.name, on_bad_frame)
     if path.is_file():
         if path.suffix.lower() in VIDEO_SUFFIXES:
             return VideoFileSource(path)
         if path.suffix.lower() in IMAGE_SUFFIXES:
-            return _images([path], path.stem)
+            return _images([path], path.stem, on_bad_frame)
         raise DataError(f"{path}: not a video ({', '.join(VIDEO_SUFFIXES)}) or image file")
     if any(ch in text for ch in "*?["):
         matches = [Path(p) for p in glob.glob(text, recursive=True)]
         if not matches:
             raise DataError(f"{text}: the pattern matches no file")
-        return _images(matches, path.parent.name or "frames")
+        return _images(matches, path.parent.name or "frames", on_bad_frame)
     raise DataError(f"{text}: no such file or folder (nor a camera index or URL)")
