@@ -5,7 +5,7 @@ validation-split video of each camera of the Svanström drone-detection dataset,
 (320x256) and one visible (640x512), 10 s each, with their boxes in the Dogfight/NPS format.
 Neither was trained on. Each clip is streamed frame by frame with tracking, as `detect` runs, and written
 as an annotated mp4, its detections (jsonl) and a contact sheet of frames with the detections
-(coloured by track) and the labelled boxes (white).
+(coloured by track) and the labelled boxes (white), with a legend saying so.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from .metrics.evaluate import evaluate
 from .metrics.frames import FramePredictions, FrameTruth
 from .stream.engine import FrameResult
 from .stream.sources import FrameSource
-from .stream.video_writer import AnnotatedVideo, draw_detections
+from .stream.video_writer import AnnotatedVideo, draw_detections, track_color
 from .stream.writers import open_writer
 
 DEMO_DIR = Path(__file__).parent / "assets" / "demo"
@@ -105,8 +105,26 @@ def clip_metrics(run: ClipRun) -> dict[str, float | int] | None:
     return {"ap50": m.ap50, "precision": m.precision, "recall": m.recall, "targets": m.targets}
 
 
+LEGEND_HEIGHT = 24
+
+
+def legend(width: int) -> np.ndarray:
+    """A `LEGEND_HEIGHT` x `width` BGR strip: a white box is a labelled drone, a coloured box a detection
+    (one colour per track, with its score and track id)."""
+    strip = np.zeros((LEGEND_HEIGHT, width, 3), np.uint8)
+    cv2.rectangle(strip, (6, 6), (18, 18), (255, 255, 255), 1, cv2.LINE_AA)
+    font = (cv2.FONT_HERSHEY_SIMPLEX, 0.45)
+    cv2.putText(strip, "label", (24, 17), *font, (255, 255, 255), 1, cv2.LINE_AA)
+    for k in range(3):
+        cv2.rectangle(strip, (80 + 16 * k, 6), (92 + 16 * k, 18), track_color(k + 1), 1, cv2.LINE_AA)
+    cv2.putText(strip, "detection (score #track), one colour per track", (132, 17), *font, (255, 255, 255), 1,
+                cv2.LINE_AA)
+    return strip
+
+
 def contact_sheet(runs: list[ClipRun], path: Path, tile_width: int = 320) -> Path:
-    """A PNG of each clip's sheet frames side by side, one row per clip, titled with the clip's name."""
+    """A PNG of each clip's sheet frames side by side, one row per clip, titled with the clip's name, above
+    a `legend`."""
     rows = []
     for run in runs:
         tiles = [cv2.resize(f, (tile_width, round(f.shape[0] * tile_width / f.shape[1]))) for f in run.sheet]
@@ -117,7 +135,8 @@ def contact_sheet(runs: list[ClipRun], path: Path, tile_width: int = 320) -> Pat
         cv2.putText(title, run.name, (6, 17), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1, cv2.LINE_AA)
         rows.append(np.vstack([title, row]))
     width = max(r.shape[1] for r in rows)
-    sheet = np.vstack([cv2.copyMakeBorder(r, 0, 0, 0, width - r.shape[1], cv2.BORDER_CONSTANT) for r in rows])
+    sheet = np.vstack([cv2.copyMakeBorder(r, 0, 0, 0, width - r.shape[1], cv2.BORDER_CONSTANT) for r in rows]
+                      + [legend(width)])
     path.parent.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(path), sheet)
     return path

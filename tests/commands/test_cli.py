@@ -95,6 +95,7 @@ def test_errors_exit_2_with_one_line(tmp_path, capsys):
 
 def test_demo_scores_the_shipped_detector_on_the_shipped_real_clips(tmp_path, capsys):
     import cv2
+    import numpy as np
 
     from transvisdrone.demo import DEMO_CLIPS, demo_sources
 
@@ -114,6 +115,10 @@ def test_demo_scores_the_shipped_detector_on_the_shipped_real_clips(tmp_path, ca
     assert summary["clips"]["IR_DRONE_011"]["ap50"] > 0.5  # the thermal drone is found in its first frames
     sheet = cv2.imread(str(tmp_path / "contact_sheet.png"))
     assert sheet is not None and sheet.shape[1] == 4 * 320  # four frames of each clip side by side
+    from transvisdrone.demo import LEGEND_HEIGHT, legend
+
+    np.testing.assert_array_equal(sheet[-LEGEND_HEIGHT:], legend(sheet.shape[1]))  # the legend closes the sheet
+    assert (legend(400) == 255).all(axis=2).any() and (legend(400)[..., 0] != legend(400)[..., 2]).any()
     assert summary["verifier"].endswith("transvisdrone-n-t5-svanstrom-verifier.safetensors")
 
 
@@ -131,9 +136,11 @@ def test_demo_on_a_video_runs_the_shipped_weights_with_their_verifier(tmp_path, 
     assert main(["demo", "--source", str(video), "--out", str(tmp_path / "out")]) == 0
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["frames"] == 4 and summary["verifier"] == str(shipped_verifier())
-    assert "verified by" in capsys.readouterr().out
+    assert "backend torch, input 320 px, no tiling, verifier transvisdrone-n-t5-svanstrom-verifier.safetensors" \
+        in capsys.readouterr().out
     assert main(["demo", "--source", str(video), "--out", str(tmp_path / "alone"), "--no-verifier"]) == 0
     assert json.loads((tmp_path / "alone" / "summary.json").read_text())["verifier"] is None
+    assert "no tiling, no verifier" in capsys.readouterr().out
 
 
 def test_shipped_weights_are_the_default():

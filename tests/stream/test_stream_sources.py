@@ -72,3 +72,39 @@ def test_bad_sources_name_the_problem(tmp_path, spec, match):
 def test_camera_that_does_not_open_is_a_data_error():
     with pytest.raises(DataError, match="cannot open camera"):
         LiveSource(97, "camera97")
+
+
+def _messy_folder(tmp_path):
+    """frame_0 .. frame_12 (frame_9 as webp with a space in its name), a stray `broken.png`, a notes file, and
+    a corrupt frame_13.png."""
+    folder = tmp_path / "messy"
+    folder.mkdir()
+    for i in range(13):
+        name = "frame 9.webp" if i == 9 else f"frame_{i}.png"
+        cv2.imwrite(str(folder / name), np.full((8, 8, 3), i, np.uint8))
+    cv2.imwrite(str(folder / "broken.png"), np.zeros((8, 8, 3), np.uint8))
+    (folder / "notes.txt").write_text("x")
+    (folder / "frame_13.png").write_bytes(b"\x89PNG not really")
+    return folder
+
+
+def test_a_frame_folder_names_what_it_skips_and_stops_or_skips_an_unreadable_frame(tmp_path, capsys):
+    folder = _messy_folder(tmp_path)
+    source = open_source(folder)
+    err = capsys.readouterr().err
+    assert "skipped 2 of 16 files: broken.png (no frame number in its name), notes.txt (not an image" in err
+    assert source.num_frames == 14
+    with pytest.raises(DataError, match=r"frame_13.png: cannot read image .*--on-bad-frame skip"):
+        list(source)
+    skipping = open_source(folder, on_bad_frame="skip")
+    seen = [f.name for f in skipping]
+    assert seen == [f"frame_{i}.png" if i != 9 else "frame 9.webp" for i in range(13)]
+    assert skipping.unreadable == ("frame_13.png",)
+    assert "WARNING skipped" in capsys.readouterr().err
+
+
+def test_images_without_any_frame_number_keep_their_name_order(tmp_path):
+    for name in ("b.png", "a.png"):
+        cv2.imwrite(str(tmp_path / name), np.zeros((8, 8, 3), np.uint8))
+    assert [f.name for f in open_source(tmp_path)] == ["a.png", "b.png"]
+    assert [f.name for f in open_source(tmp_path / "b.png")] == ["b.png"]

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from .options import device, img_size, positive_int, probability
+from .run_summary import run_settings
 from .threads_args import add_threads_argument, apply_threads
 from .verifier_args import add_verifier_arguments, verifier_choice
 
@@ -77,10 +78,8 @@ def run(args: argparse.Namespace) -> int:
         summary.update({"ap50": total.ap50, "precision": total.precision, "recall": total.recall,
                         "targets": total.targets})
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    size = f"{img} px" if img else "each frame's own resolution"
-    checked = f", verified by {verifier.name}" if verifier else ""
-    print(f"TransVisDrone-{detector.cfg.scale} T={detector.cfg.num_frames} ({weights.name}{checked}) streaming at "
-          f"{size} on {detector.device}: {count} frames, {summary['fps']} frames/s")
+    print(f"TransVisDrone-{detector.cfg.scale} T={detector.cfg.num_frames} ({weights.name}) streaming on "
+          f"{detector.device}, {run_settings('torch', img, verifier)}: {count} frames, {summary['fps']} frames/s")
     for name, clip in clips.items():
         scores = (f": AP50 {clip['ap50']:.3f}, precision {clip['precision']:.3f}, recall {clip['recall']:.3f} on "
                   f"{clip['targets']} labelled drone boxes") if "ap50" in clip else ""

@@ -171,7 +171,9 @@ def run(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     dropped = f", {source.dropped} dropped" if source.live else ""
     skipped = f", {len(source.unreadable)} unreadable skipped" if source.unreadable else ""
-    print(f"{source.name}: {count} frames in {elapsed:.1f} s ({count / max(elapsed, 1e-9):.1f} FPS{dropped}{skipped})"
-          f"{' (interrupted)' if interrupted else ''}; {run_settings(args.backend, engine.img_size, verifier, engine.input_size())}; "
+    rate = f"{count / max(elapsed, 1e-9):.1f} FPS{dropped}{skipped}"
+    ran = run_settings(args.backend, engine.img_size, verifier, engine.input_size())
+    print(f"{source.name}: {count} frames in {elapsed:.1f} s ({rate})"
+          f"{' (interrupted)' if interrupted else ''}; {ran}; "
           f"detections scored >= {written:g}: {writer.path}" + (f"; video: {video.path}" if video is not None else ""))
     return 130 if interrupted and not source.live else 0

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..data.config import default_cache_dir
 from ..errors import ConfigError
 from .options import device, img_size, positive_int, probability
+from .run_summary import run_settings
 from .threads_args import add_threads_argument, apply_threads
 from .verifier_args import add_verifier_arguments, verifier_choice
 
@@ -79,6 +81,7 @@ def _evaluate(args: argparse.Namespace
     args.img = detector.setup.input_size(args.img)
     cache_dir = None if args.no_cache else args.cache_dir
     videos = load_split(spec, args.split, cache_dir, cache_max_side=args.cache_max_side)
+    _warn_scale(videos, args.img)
     settings = eval_settings(img_size=args.img, conf=args.conf, iou=args.iou, batch_size=args.batch,
                             classes=detector.cfg.class_indices(args.classes), augment=args.augment)
     result = evaluate_videos(detector, videos, args.every, settings, progress=not args.no_progress)
@@ -90,8 +93,19 @@ def _evaluate(args: argparse.Namespace
                            "data": str(args.data), "split": args.split,
                            "every": args.every, "img": args.img, "conf": args.conf, "iou": args.iou,
                            "augment": args.augment, "num_frames": detector.cfg.num_frames,
-                           "device": str(detector.device)}}
+                           "device": str(detector.device)},
+              "ran": run_settings("torch", args.img, verifier)}
     return result.truths, result.predictions, result.fps, timing
+
+
+def _warn_scale(videos: list, img: int | None) -> None:
+    """Say once, on stderr, when frames are far larger than the input (`inference.scale_check`)."""
+    from ..inference.scale_check import scale_warning
+
+    warned = [(v, w) for v in videos if (w := scale_warning(v.frame_size, img, v.name))]
+    if warned:
+        more = f" ({len(warned) - 1} more of the {len(videos)} videos alike)" if len(warned) > 1 else ""
+        print(warned[0][1] + more, file=sys.stderr)
 
 
 def _airborne(args: argparse.Namespace, predictions: list[FramePredictions], conf: float | None
@@ -126,8 +140,11 @@ def run(args: argparse.Namespace) -> int:
     else:
         truths, predictions, fps, timing = _evaluate(args)
     metrics, report = build_report(truths, predictions, fps)
+    ran = timing.pop("ran", None)
     report.update(timing)
     print(format_table(report))
+    if ran is not None:
+        print(f"  ran: {ran}")
     airborne = _airborne(args, predictions, metrics.conf_best_f1)
     if airborne is not None:
         report["airborne"] = airborne

@@ -19,8 +19,9 @@ dynamic with `dynamic_batch`. PyTorch letterboxes a frame to the smallest multip
 around it (a 640x512 frame at 320 px: 320x256), and the detector is not invariant to the padding
 (a 320x320 input adds 32 grey rows above and below the frame, which the convolutions and attention
 windows see), so an export gives PyTorch's detections only for frames whose letterbox is its input:
-`frame_size` exports the input of frames of that size, the default a square `img_size` input. Each graph is run with onnxruntime on random input and compared
-with PyTorch in fp32: to 1e-4 (absolute and relative) for fp32 graphs, to 2e-2 for fp16 ones.
+`frame_size` exports the input of frames of that size, the default a square `img_size` input.
+Each graph is run with onnxruntime on random input and compared with PyTorch in fp32: to 1e-4
+(absolute and relative) for fp32 graphs, to 2e-2 for fp16 ones.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ if TYPE_CHECKING:
     from .engine import FrameResult
 
 
-def _color(key: int) -> tuple[int, int, int]:
+def track_color(key: int) -> tuple[int, int, int]:
     """A stable, distinct BGR colour per track id (or class)."""
     hue = (key * 47) % 180
     bgr = cv2.cvtColor(np.uint8([[[hue, 220, 255]]]), cv2.COLOR_HSV2BGR)[0, 0]
@@ -27,7 +27,7 @@ def draw_detections(image: np.ndarray, result: FrameResult, names: list[str]) ->
     out = image.copy()
     thickness = max(1, round(max(out.shape[:2]) / 640))
     for (x1, y1, x2, y2), score, cls, track in rows(result):
-        color = _color(track if track >= 0 else cls)
+        color = track_color(track if track >= 0 else cls)
         p1, p2 = (int(x1), int(y1)), (int(round(x2)), int(round(y2)))
         cv2.rectangle(out, p1, p2, color, thickness, cv2.LINE_AA)
         label = f"{names[cls]} {score:.2f}" + (f" #{track}" if track >= 0 else "")
