@@ -37,3 +37,33 @@ def test_benchmark_command_writes_json(tmp_path, capsys):
     assert report["command"].startswith("transvisdrone benchmark --model n --frames 2 --img 64")
     captured = capsys.readouterr()
     assert "streaming" in captured.out and "frame/s" in captured.err  # the progress bar
+
+
+def test_benchmark_times_the_shipped_weights_by_default_and_says_how_long(tmp_path, capsys, monkeypatch):
+    import torch
+
+    from transvisdrone.bench import modes
+    from transvisdrone.weights.format import model_from_weights, shipped_weights
+
+    built = []
+    original = modes.bench_model
+    monkeypatch.setattr(modes, "bench_model", lambda *a, **k: built.append(original(*a, **k)) or built[-1])
+    out = tmp_path / "bench.json"
+    assert main(["benchmark", "--img", "64", "--repeats", "1", "--repeat-frames", "1", "--warmup", "1", "--modes",
+                 "yolov5", "streaming", "--json-out", str(out), "--no-progress"]) == 0
+    report = json.loads(out.read_text())
+    assert report["config"]["weights"] == str(shipped_weights()) and report["config"]["num_frames"] == 5
+    assert report["command"].startswith(f"transvisdrone benchmark --weights {shipped_weights()} --img 64")
+    err = capsys.readouterr().err
+    assert "2 modes x (5 warm-up + 1 x 5 timed frames)" in err and "the timed repeats will take about" in err
+    shipped = model_from_weights(shipped_weights()).state_dict()
+    timed = [m for m in built if m.num_frames == 5]  # streaming: the shipped weights themselves
+    assert timed and all(torch.equal(v, timed[0].state_dict()[k]) for k, v in shipped.items())
+    assert [m.num_frames for m in built if m.num_frames == 1] == [1]  # yolov5: a fresh T = 1 of its scale
+
+
+def test_benchmark_model_and_weights_exclude_each_other(capsys):
+    assert main(["benchmark", "--model", "n", "--weights", "w.safetensors"]) == 2
+    assert "give one" in capsys.readouterr().err
+    assert main(["benchmark", "--frames", "3"]) == 2
+    assert "--frames goes with --model" in capsys.readouterr().err

@@ -27,3 +27,4 @@ class BenchConfig:
     seed: int = 0
     width_multiple: float | None = None  # overrides the scale's width (small test models)
     threads: int | None = None  # CPU threads for PyTorch and onnxruntime; None keeps PyTorch's default
+    weights: str | None = None  # time this weights file (its scale and T replace `scale`, `num_frames`)

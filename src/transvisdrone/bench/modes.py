@@ -1,6 +1,8 @@
 """The benchmark's modes: each a way to run the detector on video, fed one frame at a time.
 
-Modes, all on the same synthetic frames at `img_size` x `img_size`, one result per frame:
+Modes, all on the same synthetic frames at `img_size` x `img_size`, one result per frame. With
+`BenchConfig.weights` the modes of that file's architecture time its own weights; `yolov5`, the
+causal modes and `streaming_tdim<D>` are other architectures, timed as fresh models of its scale.
 
 - `yolov5`: the single-frame model of the same scale (T = 1), the baseline.
 - `naive_sliding`: the clip model on each frame's whole causal clip (the authors' offline inference).
@@ -21,7 +23,7 @@ Modes, all on the same synthetic frames at `img_size` x `img_size`, one result p
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import torch
@@ -76,10 +78,20 @@ def _timed(timer: StageTimer, stage: str, fn: Callable[[], object]) -> object:
 
 def bench_model(cfg: BenchConfig, num_frames: int, causal: bool = False,
                 temporal_dim: int | None = None) -> TransVisDrone:
-    """A freshly initialised model of `cfg`'s scale on its device (fp16 with `half`)."""
+    """The model of `cfg.weights` where its architecture is the one asked for, else a freshly initialised model
+    of `cfg`'s scale (and, with weights, their config otherwise), on its device (fp16 with `half`)."""
     torch.manual_seed(cfg.seed)
-    model = build_model(ModelConfig.preset(cfg.scale, num_frames=num_frames, width_multiple=cfg.width_multiple,
-                                           temporal=TemporalConfig(causal=causal, temporal_dim=temporal_dim)))
+    if cfg.weights is not None:
+        from ..weights.format import model_from_weights
+
+        model = model_from_weights(cfg.weights)
+        own = model.cfg.temporal
+        if (num_frames, causal, temporal_dim) != (model.num_frames, own.causal, None):
+            model = build_model(replace(model.cfg, num_frames=num_frames, temporal=replace(
+                own, causal=causal, temporal_dim=temporal_dim or own.temporal_dim)))
+    else:
+        model = build_model(ModelConfig.preset(cfg.scale, num_frames=num_frames, width_multiple=cfg.width_multiple,
+                                               temporal=TemporalConfig(causal=causal, temporal_dim=temporal_dim)))
     model = model.to(cfg.device).eval()
     return model.half() if cfg.half else model
 

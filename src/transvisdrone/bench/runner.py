@@ -82,13 +82,20 @@ def _run(cfg: BenchConfig, log: Callable[[str], None], progress: bool) -> dict[s
             log(f"{name} mode skipped: {why}")
         bar = tqdm(total=cfg.batch * len(modes) * (warmup + cfg.repeats * cfg.frames), unit="frame",
                    disable=not progress, file=sys.stderr)
-        gflops = {}
+        log(f"{len(modes)} modes x ({warmup} warm-up + {cfg.repeats} x {cfg.frames} timed frames) x {cfg.batch} "
+            f"stream(s)")
+        gflops, per_frame = {}, {}
         for mode in modes:
+            start = time.perf_counter()
             for i in range(warmup):
                 mode.step(frames[i % len(frames)])
                 bar.update(cfg.batch)
+            per_frame[mode.name] = (time.perf_counter() - start) / max(warmup, 1)
             gflops[mode.name] = _gflops(mode, frames[0], cfg.batch)
             mode.timings.update(dict.fromkeys(mode.timings, 0.0))
+        with bar.external_write_mode(file=sys.stderr):
+            seconds = cfg.repeats * cfg.frames * sum(per_frame.values())
+            log(f"warm-up done; the timed repeats will take about {seconds:.0f} s (at the warm-up's pace)")
         for r in range(cfg.repeats):
             for mode in modes:
                 before, start, cpu = dict(mode.timings), time.perf_counter(), time.process_time()

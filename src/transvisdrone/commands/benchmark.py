@@ -14,9 +14,13 @@ from .options import device, img_size, non_negative_int, positive_int
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(name, help="frames per second and latency: YOLOv5 baseline, sliding clips, streaming, "
                                          "causal streaming, non-overlapping clips, onnxruntime")
-    p.add_argument("--model", default="s", help="scale n, s, m, l or x (default s)")
-    p.add_argument("--frames", type=positive_int, default=5, help="clip length T (default 5)")
-    p.add_argument("--img", type=img_size, default=640, help="square input size (default 640)")
+    p.add_argument("--weights",
+                   help="weights file to time (.safetensors; default: the weights shipped with the package); the "
+                        "yolov5 (T = 1) and causal modes time fresh models of its scale")
+    p.add_argument("--model", help="time a freshly built model of this scale (n, s, m, l or x) instead of weights")
+    p.add_argument("--frames", type=positive_int, help="with --model: clip length T (default 5)")
+    p.add_argument("--img", type=img_size,
+                   help="square input size (default: the size the weights were trained at; 640 with --model)")
     p.add_argument("--batch", type=positive_int, default=1, help="streams batched per forward (default 1)")
     p.add_argument("--device", type=device, default="cpu", help="cpu, cuda, cuda:N or mps (default cpu)")
     p.add_argument("--half", action="store_true", help="fp16 model (GPU)")
@@ -40,7 +44,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
 
 def _command(args: argparse.Namespace) -> str:
     """The command line that reproduces this run."""
-    parts = [f"transvisdrone benchmark --model {args.model} --frames {args.frames} --img {args.img} --batch "
+    model = f"--model {args.model} --frames {args.frames}" if args.model else f"--weights {args.weights}"
+    parts = [f"transvisdrone benchmark {model} --img {args.img} --batch "
              f"{args.batch} --device {args.device} --repeats {args.repeats} --repeat-frames {args.repeat_frames} "
              f"--warmup {args.warmup}"]
     parts += ["--half"] if args.half else []
@@ -52,6 +57,28 @@ def _command(args: argparse.Namespace) -> str:
     return " ".join(parts)
 
 
+def _model_arguments(args: argparse.Namespace) -> None:
+    """Fill in what is timed: `--model` (a fresh model, T and input from `--frames` / `--img`) or the weights
+    (`--weights` or the shipped ones: their scale and T, their trained input size unless `--img`)."""
+    from ..config import SCALES
+    from ..errors import ConfigError
+    from ..weights.format import inference_setup, model_config, weights_or_shipped
+
+    if args.model is not None:
+        if args.weights is not None:
+            raise ConfigError("--model times a fresh model and --weights a file: give one")
+        if args.model not in SCALES:
+            raise ConfigError(f"--model must be one of {' '.join(SCALES)}, got {args.model!r}")
+        args.frames, args.img, args.scale = args.frames or 5, args.img or 640, args.model
+        return
+    if args.frames is not None:
+        raise ConfigError("--frames goes with --model; weights carry their own clip length")
+    args.weights = str(weights_or_shipped(args.weights))
+    model_cfg = model_config(args.weights)
+    args.scale, args.frames = model_cfg.scale, model_cfg.num_frames
+    args.img = args.img or inference_setup(args.weights).input_size() or 640
+
+
 def run(args: argparse.Namespace) -> int:
     import torch
 
@@ -59,7 +86,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.threads:
         torch.set_num_threads(args.threads)
-    cfg = BenchConfig(scale=args.model, num_frames=args.frames, img_size=args.img, batch=args.batch,
+    _model_arguments(args)
+    cfg = BenchConfig(scale=args.scale, num_frames=args.frames, weights=args.weights, img_size=args.img,
+                      batch=args.batch,
                       device=args.device, half=args.half, repeats=args.repeats, frames=args.repeat_frames,
                       warmup=args.warmup, temporal_dim=args.temporal_dim, modes=tuple(args.modes),
                       threads=args.threads)
