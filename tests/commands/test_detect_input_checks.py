@@ -11,6 +11,7 @@ import torch
 from transvisdrone.api import Detector
 from transvisdrone.cli import main
 from transvisdrone.config import ModelConfig
+from transvisdrone.errors import ConfigError
 
 
 @pytest.fixture(scope="module")
@@ -31,6 +32,8 @@ def test_cache_layers_with_non_causal_weights_stops_before_any_output(weights, t
     assert main(["detect", str(video), "--weights", str(weights), "--cache-layers", "--out", str(out)]) == 2
     assert "needs a causal model" in capsys.readouterr().err
     assert not out.exists()
+    with pytest.raises(ConfigError, match="needs a causal model"):  # the API checks when asked, not at frame 1
+        Detector.from_weights(weights).stream([], cache_layers=True)
 
 
 def _folder(tmp_path):

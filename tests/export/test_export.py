@@ -75,6 +75,14 @@ def test_onnxruntime_backend_streams_like_pytorch_for_several_streams(exported):
     assert max(float((a - b).abs().max()) for a, b in zip(ref[4], ref[0], strict=True)) > 1e-3
 
 
+def test_an_export_for_a_frame_size_takes_the_letterbox_pytorch_gives_those_frames():
+    from transvisdrone.export.onnx import export_input_size
+
+    assert export_input_size(320, 32, (1080, 1920)) == (192, 320)
+    assert export_input_size(320, 32, (512, 640)) == (256, 320)
+    assert export_input_size(320, 32) == (320, 320)
+
+
 def test_input_size_must_fit_the_windows(tmp_path):
     with pytest.raises(ExportError, match="multiple of 32"):
         export_onnx(tiny_model(), tmp_path, img_size=100)
