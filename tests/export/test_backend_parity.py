@@ -89,14 +89,16 @@ def test_backend_gives_pytorchs_detections_on_a_real_clip_with_and_without_the_v
 
 
 def test_backend_refuses_frames_its_export_was_not_made_for_before_writing(export, clip, tmp_path, capsys):
+    import cv2
+
     name, folder = export
     square = tmp_path / "square"
     square.mkdir()
-    import cv2
-
     cv2.imwrite(str(square / "0001.png"), np.zeros((320, 320, 3), np.uint8))
     assert main(["detect", str(square), "--backend", name, "--weights", str(folder), "--out", str(tmp_path / "o"),
                  "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert "320x320 frames run at a 320x320 input" in err and "export with --frame-size 320x320" in err
     assert not (tmp_path / "o").exists()
+    assert main(["detect", str(clip), "--backend", name, "--weights", str(folder), "--cache-layers"]) == 2
+    assert "--cache-layers runs on --backend torch only" in capsys.readouterr().err

@@ -6,7 +6,8 @@ of any length runs in constant memory and an interrupted run leaves a readable f
 completes the AOT JSON list). Boxes are original-frame pixels.
 
 - `jsonl`: one object per frame, `{"frame", "name", "boxes_xyxy", "scores", "classes", "track_ids"}`
-  (`track_ids` only when tracking).
+  (`track_ids` only when tracking: -1 for a detection not yet in a confirmed track, a new object's
+  first sighting; README, "What `detect` writes").
 - `csv`: one row per detection, `frame,name,x1,y1,x2,y2,score,class,class_name,track_id`
   (track_id -1 without tracking); frames without detections have no row.
 - `mot`: MOTChallenge results, `frame,id,bb_left,bb_top,bb_width,bb_height,conf,-1,-1,-1`,
