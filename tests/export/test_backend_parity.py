@@ -102,3 +102,5 @@ def test_backend_refuses_frames_its_export_was_not_made_for_before_writing(expor
     assert not (tmp_path / "o").exists()
     assert main(["detect", str(clip), "--backend", name, "--weights", str(folder), "--cache-layers"]) == 2
     assert "--cache-layers runs on --backend torch only" in capsys.readouterr().err
+    assert main(["detect", str(clip), "--backend", name, "--weights", str(folder), "--img", "640"]) == 2
+    assert "this export runs at 320 px; --img 640 needs an export at that size" in capsys.readouterr().err

@@ -94,6 +94,9 @@ def _prepare(args: argparse.Namespace) -> tuple[StreamingDetector, ByteTracker |
         if given:
             raise ConfigError(f"{flag} runs on --backend torch only")
     backend = OnnxStreamBackend(args.weights, args.device)
+    if args.img is not None and args.img != max(backend.input_size):
+        raise ConfigError(f"{args.weights}: this export runs at {max(backend.input_size)} px; --img {args.img} needs "
+                          f"an export at that size (transvisdrone export --img {args.img})")
     verifier = backend.verifier_file if choice is True else choice or None
     tracker = ByteTracker.for_threshold(args.conf, args.track_low_conf) if args.track else None
     engine = StreamingDetector(backend, conf=tracker.low if tracker else args.conf, iou=args.iou,
@@ -111,6 +114,9 @@ def _first(results: Iterator[FrameResult], source: FrameSource) -> FrameResult |
     except ConfigError as err:
         source.close()
         raise ConfigError(f"{source.name}: {err}") from None
+    except BaseException:
+        source.close()
+        raise
 
 
 def _written_threshold(args: argparse.Namespace) -> float:
