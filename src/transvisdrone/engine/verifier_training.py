@@ -11,7 +11,6 @@ Crop sets are `.npz` files of plain arrays (`save_crops`, `load_crops`; no pickl
 
 from __future__ import annotations
 
-import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -25,9 +24,9 @@ from ..data.clips import clip_indices
 from ..data.video import Video
 from ..errors import DataError
 from ..inference.verify import at_source_size, box_log_sides, crop_windows, crops_to_tensor
-from ..json_file import check_expansion
 from ..metrics.match import pairwise_iou
 from ..models.verifier import ClipVerifier, VerifierConfig
+from ..npz_file import read_npz
 from ..weights.format import atomic_write
 from .evaluation import detect_video, eval_settings, scored_frames
 
@@ -134,15 +133,17 @@ def load_crops(path: str | Path) -> CropSet:
     path = Path(path)
     if not path.is_file():
         raise DataError(f"{path}: no such crop set (write one with `transvisdrone verifier harvest`)")
-    if not zipfile.is_zipfile(path):
-        raise DataError(f"{path}: not a crop set written by `transvisdrone verifier harvest` (not an .npz archive)")
-    try:
-        with zipfile.ZipFile(path) as archive:
-            check_expansion(path, sum(member.file_size for member in archive.infolist()))
-        with np.load(path, allow_pickle=False) as data:
-            return CropSet(**{f.name: data[f.name] for f in fields(CropSet)})
-    except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile) as err:
-        raise DataError(f"{path}: not a crop set written by `transvisdrone verifier harvest`: {err}") from None
+    arrays = read_npz(path, [f.name for f in fields(CropSet)], "crop set written by `transvisdrone verifier harvest`")
+    crops, names, video = arrays["crops"], arrays["names"], arrays["video"]
+    consistent = (crops.ndim == 5 and crops.dtype == np.uint8 and crops.shape[-1] == 3
+                  and crops.shape[2] == crops.shape[3] and names.ndim == 1 and names.dtype.kind == "U"
+                  and all(arrays[k].shape == crops.shape[:1] for k in ("log_sides", "labels", "scores", "video"))
+                  and arrays["labels"].dtype == bool and video.dtype.kind in "iu"
+                  and (video.size == 0 or 0 <= video.min() <= video.max() < len(names)))
+    if not consistent:
+        raise DataError(f"{path}: not a crop set written by `transvisdrone verifier harvest` (its arrays' shapes, "
+                        f"dtypes or video indices do not fit together)")
+    return CropSet(**arrays)
 
 
 def augment(crops: torch.Tensor, rng: torch.Generator, invert: float = 0.0, gamma: float = 0.0) -> torch.Tensor:
