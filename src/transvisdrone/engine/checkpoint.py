@@ -3,7 +3,7 @@
 `last.ckpt` may come from anyone (a shared run folder), so it is read by
 `weights.torch_checkpoint.read_torch_checkpoint`, which rebuilds tensors and plain values only, and its
 layout, configs, model tensor shapes and run state are checked before a model is built from it
-(`resume_checks`; the optimizer and scaler states are checked against the trainer's own).
+(`resume_checks`), all before `train --resume` uses any of it.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from ..models import build_model
 from ..weights.format import atomic_write
 from ..weights.safetensors_file import meta_shapes
 from ..weights.torch_checkpoint import read_torch_checkpoint
-from .resume_checks import check_run_state
+from .resume_checks import check_optimizer_state, check_run_state, check_scaler_state, reference_optimizer
 from .train_config import TrainConfig
 
 
@@ -52,10 +52,12 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
                                    f"of type {type(state.get(key)).__name__})")
         try:
             cfg = ModelConfig.from_json(state["model_config"])
-            from_dict(TrainConfig, state["train_config"])
+            train_cfg = from_dict(TrainConfig, state["train_config"])
         except Exception as err:  # noqa: BLE001 - config validation's boundary: say which part is wrong
             raise WeightsError(f"{path}: invalid configuration in the checkpoint: {one_line(str(err))}") from None
         check_run_state(path, state, meta_shapes(lambda: build_model(cfg)))
+        check_optimizer_state(path, state["optimizer"], reference_optimizer(cfg, train_cfg))
+        check_scaler_state(path, state["scaler"])
         return state
 
 

@@ -27,6 +27,11 @@ def parameter_groups(model: nn.Module, weight_decay: float) -> list[dict]:
     return groups
 
 
+def adam_optimizer(model: nn.Module, weight_decay: float, lr: float, betas: tuple[float, float]) -> torch.optim.Adam:
+    """The training run's Adam over `parameter_groups(model, weight_decay)`."""
+    return torch.optim.Adam(parameter_groups(model, weight_decay), lr=lr, betas=betas)
+
+
 def cosine_factor(epoch: float, epochs: int, lrf: float) -> float:
     """Learning-rate factor at (fractional) `epoch`: cosine from 1 to `lrf` over `epochs`."""
     return ((1 - math.cos(epoch * math.pi / epochs)) / 2) * (lrf - 1) + 1

@@ -3,9 +3,10 @@
 A run folder may come from anyone, so beyond the model tensors (`checkpoint.load_checkpoint`)
 the run state (epoch, best AP, seconds, RNG states, the point inside an epoch, the EMA copy) is
 checked by type and range, and the optimizer and gradient-scaler states against the ones a fresh
-run of the same model builds: the same groups of the same parameters, state tensors shaped like
-their parameters, finite numbers. PyTorch's own `load_state_dict` would otherwise fail deep inside
-(or worse, copy a tensor of any shape) on a file that is merely wrong.
+run of the same model builds (`reference_optimizer`, on the `meta` device): the same groups of the
+same parameters, state tensors shaped like their parameters, finite numbers. PyTorch's own
+`load_state_dict` would otherwise fail deep inside (or worse, copy a tensor of any shape) on a file
+that is merely wrong.
 """
 
 from __future__ import annotations
@@ -16,13 +17,19 @@ from typing import Any
 
 import torch
 
-from ..config import is_int, is_number
+from ..config import ModelConfig, is_int, is_number
 from ..errors import WeightsError
+from ..models import build_model
+from .optim import adam_optimizer
+from .setup import freeze_norm_layers
+from .train_config import TrainConfig
 
 #: Largest epoch or batch index a run may have reached.
 MAX_STEP = 10**9
 #: Most CUDA generator states a checkpoint may hold.
 MAX_DEVICES = 64
+#: The entries of an enabled `torch.amp.GradScaler`'s state.
+SCALER_STATE = {"scale", "growth_factor", "backoff_factor", "growth_interval", "_growth_tracker"}
 #: Names of the per-parameter state tensors of Adam and AdamW.
 ADAM_STATE = {"step", "exp_avg", "exp_avg_sq", "max_exp_avg_sq"}
 
@@ -124,12 +131,21 @@ def check_optimizer_state(path: str | Path, saved: Any, optimizer: torch.optim.O
                 raise _refuse(path, f"the optimizer's {name} of parameter {index} is not a float tensor of its shape")
 
 
-def check_scaler_state(path: str | Path, saved: Any, scaler: torch.amp.GradScaler) -> None:
-    """Refuse a gradient-scaler state that is not a small mapping of finite numbers (those `scaler` has,
-    when it is enabled; a disabled scaler ignores what it is given)."""
-    fresh = scaler.state_dict()
-    if not isinstance(saved, dict) or len(saved) > 8 or not all(isinstance(k, str) for k in saved) \
-            or not all(is_number(v) and math.isfinite(v) for v in saved.values()):
-        raise _refuse(path, "the gradient-scaler state is not a mapping of finite numbers")
-    if fresh and (set(saved) != set(fresh) or saved.get("scale", 0) <= 0):
-        raise _refuse(path, "the gradient-scaler state is not that of a scaler with a positive scale")
+def check_scaler_state(path: str | Path, saved: Any) -> None:
+    """Refuse a gradient-scaler state that is not empty (a run on the CPU) or `GradScaler`'s own entries,
+    finite, with a positive scale."""
+    if saved == {}:
+        return
+    if not isinstance(saved, dict) or set(saved) != SCALER_STATE \
+            or not all(is_number(v) and math.isfinite(v) for v in saved.values()) or saved["scale"] <= 0:
+        raise _refuse(path, f"the gradient-scaler state is not {{}} or finite {', '.join(sorted(SCALER_STATE))} "
+                            f"with a positive scale")
+
+
+def reference_optimizer(model_cfg: ModelConfig, train_cfg: TrainConfig) -> torch.optim.Optimizer:
+    """The optimizer a run of `train_cfg` builds for the model of `model_cfg`, over `meta` tensors (no memory)."""
+    with torch.device("meta"):
+        model = build_model(model_cfg)
+    if train_cfg.freeze_norm:
+        freeze_norm_layers(model)
+    return adam_optimizer(model, train_cfg.weight_decay, train_cfg.lr0, train_cfg.betas)

@@ -9,10 +9,14 @@ from typing import Any
 
 import yaml
 
-from ..config import ModelConfig, from_dict, load_yaml
+from ..config import ModelConfig, from_dict, is_int, load_yaml
 from ..data.config import DataConfig
 from ..errors import ConfigError
 from ..loss import LossConfig
+
+#: Integer settings and their ranges (a per-process batch of 1024 clips is beyond any GPU).
+INT_RANGES = {"epochs": (1, 10**6), "batch": (1, 1024), "nominal_batch": (1, 65536), "warmup_min_iters": (0, 10**7),
+              "seed": (0, 2**63 - 1), "workers": (0, 256), "val_every": (1, 10**6), "max_bad_steps": (0, 10**6)}
 
 
 @dataclass
@@ -78,8 +82,9 @@ class TrainConfig:
             if isinstance(getattr(self, name), dict):
                 setattr(self, name, from_dict(cls, getattr(self, name)))
         self.betas = tuple(self.betas)
-        if self.epochs < 1 or self.batch < 1:
-            raise ConfigError(f"epochs and batch must be >= 1, got {self.epochs}, {self.batch}")
+        for name, (low, high) in INT_RANGES.items():
+            if not is_int(getattr(self, name), low, high):
+                raise ConfigError(f"{name} must be an integer in {low}..{high}, got {str(getattr(self, name))[:40]}")
         if self.ema_tau <= 0:
             raise ConfigError(f"ema_tau must be > 0 optimizer steps, got {self.ema_tau}")
         if self.time_limit_h is not None and self.time_limit_h <= 0:

@@ -26,8 +26,7 @@ from ..weights.setup import InferenceSetup
 from . import run_log
 from .checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from .distributed import DistInfo, mean_over_processes
-from .optim import ModelEMA, learning_rate, parameter_groups
-from .resume_checks import check_optimizer_state, check_scaler_state
+from .optim import ModelEMA, adam_optimizer, learning_rate
 from .setup import build_datasets, build_loss, freeze_norm_layers, initial_model, initial_state, train_loader
 from .train_config import TrainConfig
 from .validate import validate
@@ -62,7 +61,7 @@ class Trainer:
         decay = cfg.weight_decay * cfg.batch * self.world * self.accumulate / cfg.nominal_batch
         if cfg.freeze_norm:
             freeze_norm_layers(self.model)
-        self.optimizer = torch.optim.Adam(parameter_groups(self.model, decay), lr=cfg.lr0, betas=cfg.betas)
+        self.optimizer = adam_optimizer(self.model, decay, cfg.lr0, cfg.betas)
         self.amp = cfg.amp and self.device.type == "cuda"
         self.scaler = torch.amp.GradScaler("cuda", enabled=self.amp)
         self.ema = ModelEMA(self.model, cfg.ema_decay, cfg.ema_tau) if cfg.ema_decay > 0 else None
@@ -92,8 +91,6 @@ class Trainer:
         return DistributedDataParallel(net, device_ids=[self.device.index] if self.device.index is not None else None)
 
     def _restore(self, state: dict) -> None:
-        check_optimizer_state(self.out / "last.ckpt", state["optimizer"], self.optimizer)
-        check_scaler_state(self.out / "last.ckpt", state["scaler"], self.scaler)
         self.model.load_state_dict(state["model"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.scaler.load_state_dict(state["scaler"])
