@@ -1,8 +1,9 @@
 """Reading JSON a user may have received (files, `.gz` files, metadata strings), bounded.
 
 Every parse goes through `parse_json`, which refuses what Python's own parser would turn into a
-deep recursion, a slow or over-long number, or a value that is not JSON (NaN, Infinity) before any
-caller sees it. `read_json` adds the file's boundary: whatever goes wrong, one `DataError` naming it.
+deep recursion or a slow, over-long number before any caller sees it. NaN and Infinity are read as
+floats, as Python writes them (AOT ground truth holds NaN ranges); each reader checks its values.
+`read_json` adds the file's boundary: whatever goes wrong, one `DataError` naming it.
 """
 
 from __future__ import annotations
@@ -38,10 +39,6 @@ def _number(text: str, convert: type) -> int | float:
     return convert(text)
 
 
-def _refuse_constant(name: str) -> None:
-    raise InputLimitError(f"{name} is not a JSON number")
-
-
 def _check_depth(document: object) -> None:
     """Refuse nesting deeper than `MAX_DEPTH` (iteratively: the check itself never recurses)."""
     stack = [(document, 1)]
@@ -60,11 +57,10 @@ def parse_json(text: str | bytes) -> object:
 
     Raises:
         InputLimitError: Invalid JSON (with line and column), nesting beyond `MAX_DEPTH`, a number
-            longer than `MAX_NUMBER_CHARS`, NaN or Infinity.
+            longer than `MAX_NUMBER_CHARS`.
     """
     try:
-        document = json.loads(text, parse_int=lambda s: _number(s, int), parse_float=lambda s: _number(s, float),
-                              parse_constant=_refuse_constant)
+        document = json.loads(text, parse_int=lambda s: _number(s, int), parse_float=lambda s: _number(s, float))
     except json.JSONDecodeError as err:
         raise InputLimitError(f"not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})") from None
     except RecursionError:
