@@ -23,6 +23,13 @@ MAX_EXPANSION = 100
 MAX_DEPTH = 64
 #: Longest number accepted, in characters (an int64 has 20, a float's shortest repr at most 24).
 MAX_NUMBER_CHARS = 40
+#: Parsed, a JSON text becomes Python objects: bytes per object (`{`), array (`[`), value (`,`) and
+#: key (`:`; the parser shares repeated keys), an upper estimate. A text whose estimate exceeds
+#: `MAX_OBJECT_FACTOR` times its length (plus `OBJECT_ALLOWANCE`) is refused before parsing;
+#: predictions and AOT files estimate 5-11 times.
+OBJECT_COST = {"{": 280, "[": 96, ",": 56, ":": 8}
+MAX_OBJECT_FACTOR = 24
+OBJECT_ALLOWANCE = 32 << 20
 
 
 def check_expansion(path: Path, decompressed_bytes: int) -> None:
@@ -37,6 +44,16 @@ def _number(text: str, convert: type) -> int | float:
     if len(text) > MAX_NUMBER_CHARS:
         raise InputLimitError(f"a number of {len(text)} characters (at most {MAX_NUMBER_CHARS})")
     return convert(text)
+
+
+def _check_density(text: str | bytes) -> None:
+    """Refuse a text that would parse into far more objects than its length suggests (`[[],[],...]`)."""
+    # characters inside strings count too: an overestimate
+    counts = {c: text.count(c.encode() if isinstance(text, bytes) else c) for c in OBJECT_COST}
+    estimate = sum(OBJECT_COST[c] * n for c, n in counts.items())
+    if estimate > MAX_OBJECT_FACTOR * len(text) + OBJECT_ALLOWANCE:
+        raise InputLimitError(f"{counts['{'] + counts['[']} objects and arrays in {len(text)} characters would parse "
+                              f"into about {estimate >> 20} MB, over {MAX_OBJECT_FACTOR} times the text")
 
 
 def _check_depth(document: object) -> None:
@@ -57,8 +74,9 @@ def parse_json(text: str | bytes) -> object:
 
     Raises:
         InputLimitError: Invalid JSON (with line and column), nesting beyond `MAX_DEPTH`, a number
-            longer than `MAX_NUMBER_CHARS`.
+            longer than `MAX_NUMBER_CHARS`, or more objects than `_check_density` allows.
     """
+    _check_density(text)
     try:
         document = json.loads(text, parse_int=lambda s: _number(s, int), parse_float=lambda s: _number(s, float))
     except json.JSONDecodeError as err:

@@ -192,8 +192,8 @@ print((resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - base) // 1024)
 
 
 @pytest.mark.skipif(sys.platform != "linux", reason="ru_maxrss in kilobytes is Linux's")
-def test_refusing_the_whole_corpus_allocates_under_a_gigabyte(corpus):
-    """In a fresh process: the peak memory over every refusal stays within 1 GB of the start."""
+def test_refusing_the_whole_corpus_allocates_under_256_mb(corpus):
+    """In a fresh process: the peak memory over every refusal stays within 256 MB of the start."""
     pickles = [str(p) for p in corpus["pickles"].values()]
     safetensors = [str(p) for p in corpus["safetensors"].values()]
     cases = [[kind, p] for p in pickles for kind in ("convert", "checkpoint")]
@@ -204,5 +204,5 @@ def test_refusing_the_whole_corpus_allocates_under_a_gigabyte(corpus):
                             env=env, timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]
     grown_mb = int(result.stdout.strip().splitlines()[-1])
-    assert grown_mb < 1024, f"peak memory grew by {grown_mb} MB while refusing the corpus"
+    assert grown_mb < 256, f"peak memory grew by {grown_mb} MB while refusing the corpus"
     assert not corpus["sentinel"].exists()

@@ -9,15 +9,15 @@ names (copied beside its graphs) runs in PyTorch.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from ..config import ModelConfig, from_dict
-from ..errors import ConfigError, WeightsError
+from ..config import ModelConfig, from_dict, is_int
+from ..errors import ConfigError, WeightsError, reading
 from ..inference.raw_decoding import raw_decoder
+from ..json_file import parse_json
 from ..stream.caches import Ring
 from .onnx import FORMAT
 
@@ -32,13 +32,28 @@ def read_manifest(path: str | Path) -> tuple[Path, dict]:
         path = found[0]
     if not path.is_file():
         raise WeightsError(f"{path}: export manifest not found (write one with `transvisdrone export`)")
-    try:
-        manifest = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise WeightsError(f"{path}: not a valid export manifest: {err}") from None
-    if manifest.get("format") != FORMAT:
-        raise WeightsError(f"{path}: not a transvisdrone ONNX export manifest")
+    with reading(path, WeightsError, "export manifest"):
+        manifest = parse_json(path.read_text())
+        if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+            raise WeightsError(f"{path}: not a transvisdrone ONNX export manifest")
+        _check_manifest(path, manifest)
+        from_dict(ModelConfig, manifest["model_config"])
     return path.parent, manifest
+
+
+def _check_manifest(path: Path, manifest: dict) -> None:
+    """Refuse entries of the wrong type, and file names that are not plain names in the export's folder."""
+    files, inputs, size = manifest.get("files"), manifest.get("inputs"), manifest.get("input_size")
+    names = [*(files or {}).values(), *([manifest["verifier"]] if manifest.get("verifier") is not None else [])]
+    valid = (isinstance(files, dict) and {"frame", "temporal"} <= set(files) and isinstance(inputs, dict)
+             and isinstance(inputs.get("temporal"), list) and all(isinstance(n, str) for n in inputs["temporal"])
+             and isinstance(size, list) and len(size) == 2 and all(is_int(v, 32, 8192) for v in size)
+             and manifest.get("dtype") in ("float16", "float32") and isinstance(manifest.get("dynamic_batch"), bool)
+             and isinstance(manifest.get("model_config"), dict)
+             and all(isinstance(n, str) and n and Path(n).name == n and not n.startswith(".") for n in names))
+    if not valid:
+        raise WeightsError(f"{path}: not a transvisdrone ONNX export manifest (an entry of the wrong type, or a "
+                           f"file name that is not a plain name in its folder)")
 
 
 class OnnxStreamBackend:
