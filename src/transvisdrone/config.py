@@ -17,6 +17,7 @@ import yaml
 
 from .errors import ConfigError, reading
 from .json_file import parse_json
+from .object_bounds import check_expanded_size
 
 #: YOLOv5 v6.0 (depth multiple, width multiple) per scale.
 SCALES: dict[str, tuple[float, float]] = {
@@ -235,13 +236,19 @@ def from_dict(cls: type[T], values: dict[str, Any]) -> T:
     return cls(**values)
 
 
+#: A YAML file's values, walked as a tree, may number at most this many times its characters.
+YAML_EXPANSION = 4
+
+
 def load_yaml(path: str | Path) -> dict[str, Any]:
     """Read a YAML mapping, with errors that name the file."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{path}: file not found")
     with reading(path, ConfigError, "YAML file"):
-        data = yaml.safe_load(path.read_text())
+        text = path.read_text()
+        data = yaml.safe_load(text)
+        check_expanded_size(data, YAML_EXPANSION * len(text) + 10_000)  # aliases may share, not multiply
     if data is None:
         return {}
     if not isinstance(data, dict):

@@ -6,12 +6,12 @@ import configparser
 import fnmatch
 import functools
 import glob
-import json
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError, DataError
+from ..json_file import read_json
 from .dataset_yaml import DatasetSpec, SplitEntry
 from .formats.aot import load_groundtruth, read_flight
 from .formats.dogfight import dogfight_label_path, read_dogfight
@@ -97,8 +97,10 @@ def _groundtruth(path: str, mtime_ns: int) -> dict[str, Any]:
 def _flight_ids(spec: DatasetSpec, entry: SplitEntry, samples: dict[str, Any]) -> list[str]:
     listing = spec.root / entry.pattern
     if listing.suffix in (".txt", ".json") and listing.is_file():
-        text = listing.read_text()
-        ids = [str(i) for i in json.loads(text)] if listing.suffix == ".json" else text.split()
+        listed = read_json(listing, "flight-id listing") if listing.suffix == ".json" else listing.read_text().split()
+        if not isinstance(listed, list):
+            raise DataError(f"{listing}: a flight-id listing must be a JSON list of ids")
+        ids = [str(i) for i in listed]
         unknown = [i for i in ids if i not in samples]
         if unknown:
             raise DataError(f"{listing}: flight(s) {', '.join(unknown[:5])} are not in {spec.annotations}")

@@ -31,6 +31,7 @@ from collections.abc import Callable
 from typing import Any
 
 from ..errors import InputLimitError, WeightsError
+from ..object_bounds import check_expanded_size, plain_children
 
 #: Modules whose classes are replaced by stubs in YOLOv5 checkpoints: network layers, YOLOv5's own
 #: classes and the NumPy / pathlib / argparse values in its training options.
@@ -181,45 +182,10 @@ def scan_opcodes(data: bytes) -> None:
 
 
 def _children(obj: Any) -> tuple | list:
-    """The objects `obj` holds, for the expanded-size walk (tensors and scalars hold none)."""
-    if isinstance(obj, dict):
-        return [*obj.keys(), *obj.values()]
-    if isinstance(obj, list | tuple | set | frozenset):
-        return tuple(obj)
+    """What `obj` holds, for the expanded-size walk: plain containers' items and a stub's state."""
     if isinstance(obj, StubObject):
         return (obj.args, obj.state)
-    if isinstance(obj, slice):
-        return (obj.start, obj.stop, obj.step)
-    return ()
-
-
-def check_expanded_size(root: Any, limit: int) -> None:
-    """Refuse an object graph that is cyclic or whose walk as a tree visits more than `limit` objects.
-
-    Each container is examined once (a visited set holding its expanded size), so the check itself
-    is linear in the number of distinct objects; leaves count one each and are not stored.
-
-    Raises:
-        InputLimitError: A cycle, or an expanded size above `limit`.
-    """
-    sizes: dict[int, int] = {}
-    on_path: set[int] = set()
-    stack: list[tuple[Any, bool]] = [(root, False)]
-    while stack:
-        obj, children_done = stack.pop()
-        key = id(obj)
-        if children_done:
-            on_path.discard(key)
-            sizes[key] = 1 + sum(sizes.get(id(child), 1) for child in _children(obj))
-            if sizes[key] > limit:
-                raise InputLimitError(f"the pickled objects expand to more than {limit} items when walked "
-                                      f"(shared references multiply them)")
-        elif key in on_path:
-            raise InputLimitError("the pickled objects hold a reference cycle")
-        elif key not in sizes:
-            on_path.add(key)
-            stack.append((obj, True))
-            stack.extend((child, False) for child in _children(obj) if _children(child) and id(child) not in sizes)
+    return plain_children(obj)
 
 
 def restricted_loads(data: bytes, allowed: dict[tuple[str, str], Any],
@@ -232,7 +198,7 @@ def restricted_loads(data: bytes, allowed: dict[tuple[str, str], Any],
     try:
         scan_opcodes(data)
         obj = RestrictedUnpickler(io.BytesIO(data), allowed, persistent_load, stubs).load()
-        check_expanded_size(obj, EXPANSION_FACTOR * len(data) + EXPANDED_ALLOWANCE)
+        check_expanded_size(obj, EXPANSION_FACTOR * len(data) + EXPANDED_ALLOWANCE, _children)
         return obj
     except WeightsError:
         raise
