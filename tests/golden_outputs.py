@@ -90,7 +90,8 @@ def compute_golden(shared_data: Path, tmp: Path) -> dict:
               str(FRAMES), "--no-progress"]
     assert main([*detect, "--out", str(tmp / "detect")]) == 0
     golden["detect"] = _jsonl(tmp / "detect" / "V_DRONE_001.jsonl")
-    assert main(["export", "--weights", str(shipped_weights()), "--img", str(IMG), "--out", str(tmp / "onnx")]) == 0
+    assert main(["export", "--weights", str(shipped_weights()), "--img", str(IMG), "--frame-size", "640x512",
+                 "--out", str(tmp / "onnx")]) == 0
     manifest = next((tmp / "onnx").glob("*.onnx.json"))
     assert main([*detect, "--backend", "onnxruntime", "--weights", str(manifest), "--out", str(tmp / "ort")]) == 0
     golden["detect_onnxruntime"] = _jsonl(tmp / "ort" / "V_DRONE_001.jsonl")

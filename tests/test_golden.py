@@ -34,4 +34,5 @@ def test_every_path_gives_the_recorded_outputs(shared_data, tmp_path):
     outputs = compute_golden(shared_data, tmp_path)
     assert sorted(outputs) == sorted(recorded)
     problems = [p for name in recorded for p in _compare(name, outputs[name], recorded[name])]
+    problems += _compare("onnxruntime against PyTorch", outputs["detect_onnxruntime"], outputs["detect"])
     assert not problems, "\n".join(problems[:10])
