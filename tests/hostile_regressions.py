@@ -33,7 +33,7 @@ DIGITS = "9" * 5000
 def _deflated_zeros_checkpoint(path: Path, gigabytes: float) -> Path:
     """A torch zip whose data.pkl is `gigabytes` of zeros, deflated (about a thousandth of that on disk)."""
     chunk = b"\0" * (64 << 20)
-    with zipfile.ZipFile(path, "w") as archive:
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as archive:
         with archive.open("archive/data.pkl", "w", force_zip64=True) as member:
             for _ in range(int(gigabytes * 1024 / 64)):
                 member.write(chunk)
