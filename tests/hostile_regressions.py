@@ -192,7 +192,12 @@ def _data_cases(folder: Path) -> dict[str, tuple[str, Path]]:
     start = data.index(b"crops.npy") + len("crops.npy")
     data[start + 4:start + 20] = zlib.compress(b"x")[:2] + b"\xff" * 14
     (folder / "corrupt-deflate.npz").write_bytes(bytes(data))
+    boxes = [[float(i), float(i), i + 10.0, i + 10.0] for i in range(1001)]  # matching costs 1001 x 1001
+    dense = {**predictions, "frames": [{**predictions["frames"][0], "boxes_xyxy": boxes, "scores": [0.5] * 1001,
+                                        "classes": [0] * 1001, "gt_boxes_xyxy": boxes, "gt_classes": [0] * 1001}]}
+    (folder / "dense.json").write_text(json.dumps(dense))
     return {"predictions-5000-digit-frame": ("json", folder / "digits.json"),
+            "predictions-1001-boxes-in-a-frame": ("json", folder / "dense.json"),
             "npz-header-shape-1e13": ("npz", folder / "shape-1e13.npz"),
             "npz-corrupt-deflate": ("npz", folder / "corrupt-deflate.npz")}
 

@@ -1,5 +1,6 @@
 """The bounds every reader of a user's file applies: JSON nesting, number length and object density,
-the expanded size of shared references (pickles, YAML aliases), and `.npz` member checks."""
+the expanded size of shared references (pickles, YAML aliases), `.npz` member checks, and the boxes
+one frame of a predictions or AOT file may hold."""
 
 from __future__ import annotations
 
@@ -11,9 +12,11 @@ import zipfile
 import numpy as np
 import pytest
 
+from transvisdrone.airborne.io import parse_groundtruth, parse_results
 from transvisdrone.config import load_yaml
 from transvisdrone.errors import ConfigError, DataError, InputLimitError
 from transvisdrone.json_file import MAX_DEPTH, MAX_NUMBER_CHARS, parse_json
+from transvisdrone.metrics.match import MAX_BOXES_PER_FRAME
 from transvisdrone.npz_file import read_npz
 from transvisdrone.object_bounds import check_expanded_size
 
@@ -96,3 +99,15 @@ def test_read_npz_checks_every_member_before_numpy_reads_it(tmp_path):
     many = _npz(tmp_path / "many.npz", {f"m{i}.npy": b"" for i in range(65)})
     with pytest.raises(DataError, match="over 64 members"):
         read_npz(many, ["m0"], "test set")
+
+
+def test_aot_files_hold_at_most_max_boxes_per_frame_per_image():
+    entity = {"time": 0, "img_name": "f1_0000.png", "bb": [100, 100, 30, 30], "blob": {"frame": 0},
+              "labels": {"is_above_horizon": -1}}
+    entities = [{**entity, "id": f"Airplane{i}"} for i in range(MAX_BOXES_PER_FRAME + 1)]
+    with pytest.raises(DataError, match=f"image 'f1_0000.png' has over {MAX_BOXES_PER_FRAME} objects"):
+        parse_groundtruth({"samples": {"f1": {"entities": entities}}})
+    truth = parse_groundtruth({"samples": {"f1": {"entities": entities[:1]}}})
+    detections = [{"x": 1, "y": 1, "w": 2, "h": 2, "s": 0.5, "track_id": i} for i in range(MAX_BOXES_PER_FRAME + 1)]
+    with pytest.raises(DataError, match=f"has over {MAX_BOXES_PER_FRAME} detections"):
+        parse_results([{"img_name": "f1_0000.png", "detections": detections}], truth)

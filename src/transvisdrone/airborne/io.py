@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import DataError
 from ..json_file import read_json
+from ..metrics.match import MAX_BOXES_PER_FRAME
 
 __all__ = ["AotDetections", "AotGroundTruth", "load_groundtruth", "load_results", "parse_groundtruth",
            "parse_results"]
@@ -110,6 +111,7 @@ def parse_groundtruth(document: object, source: str = "groundtruth") -> AotGroun
     images: dict[str, int] = {}
     image_flight, image_frame, rows = [], [], []
     objects: dict[tuple[str, str], int] = {}
+    per_image: dict[str, int] = {}
     for f, (flight, sample) in enumerate(samples.items()):
         entities = sample.get("entities") if isinstance(sample, dict) else None
         if not isinstance(entities, list):
@@ -126,6 +128,9 @@ def parse_groundtruth(document: object, source: str = "groundtruth") -> AotGroun
             if obj is not None:
                 key = (str(flight), obj[0])
                 rows.append((images[name], objects.setdefault(key, len(objects)), *obj[1:]))
+                per_image[name] = per_image.get(name, 0) + 1
+                if per_image[name] > MAX_BOXES_PER_FRAME:
+                    raise DataError(f"{where}: image {name!r} has over {MAX_BOXES_PER_FRAME} objects")
     if not images:
         raise DataError(f"{source}: no images in any flight")
     n = len(rows)
@@ -174,6 +179,8 @@ def parse_results(document: object, groundtruth: AotGroundTruth, source: str = "
         if name in seen:
             raise DataError(f"{where}: image {name!r} is listed twice")
         seen.add(name)
+        if len(entry.get("detections", [])) > MAX_BOXES_PER_FRAME:
+            raise DataError(f"{where}: image {name!r} has over {MAX_BOXES_PER_FRAME} detections")
         flight = groundtruth.flights[groundtruth.image_flight[image_index[name]]]
         for j, det in enumerate(entry.get("detections", [])):
             box, score, track_id = _detection(det, f"{where}.detections[{j}] ({name})")

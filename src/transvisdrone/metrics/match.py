@@ -11,6 +11,11 @@ import numpy as np
 COCO_IOU_THRESHOLDS: np.ndarray = np.linspace(0.5, 0.95, 10)
 
 
+#: Most detections and most targets one frame of a user's file may hold: matching costs their
+#: product in time and memory (1,000 x 1,000 pairs take some 50 MB; the detector keeps 300).
+MAX_BOXES_PER_FRAME = 1000
+
+
 def pairwise_iou(boxes1_xyxy: np.ndarray, boxes2_xyxy: np.ndarray) -> np.ndarray:
     """Intersection over union of every pair of boxes (areas are `w * h`, no +1 pixel).
 

@@ -35,6 +35,7 @@ from ..errors import DataError
 from ..json_file import read_json
 from .evaluate import Metrics, evaluate
 from .frames import FramePredictions, FrameTruth, pair_frames
+from .match import MAX_BOXES_PER_FRAME
 
 __all__ = ["PredictionsFile", "read_predictions_file", "score_predictions_file", "write_predictions_file"]
 
@@ -123,6 +124,9 @@ def _frame(entry: object, where: str) -> tuple[FrameTruth, FramePredictions]:
                                 entry.get("track_ids"))
     except (TypeError, ValueError, DataError) as err:
         raise DataError(f"{where}: {err}") from err
+    if max(len(truth.boxes_xyxy), len(pred.boxes_xyxy)) > MAX_BOXES_PER_FRAME:
+        raise DataError(f"{where}: {len(pred.boxes_xyxy)} detections and {len(truth.boxes_xyxy)} targets in one "
+                        f"frame, over the {MAX_BOXES_PER_FRAME} of each a frame may hold")
     return truth, pred
 
 
