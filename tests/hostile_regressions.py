@@ -16,12 +16,14 @@ import zipfile
 import zlib
 from pathlib import Path
 
+import numpy as np
 import torch
 from safetensors.torch import save_file
 
 from hostile_files import Call, StorageMarker, _StoragePickler, _torch_zip
 from hostile_strategies import torch_zip_bytes
 from transvisdrone.config import ModelConfig
+from transvisdrone.engine.verifier_training import CropSet, save_crops
 from transvisdrone.models import build_model
 from transvisdrone.models.verifier import ClipVerifier, VerifierConfig
 from transvisdrone.weights.format import state_tensors
@@ -196,7 +198,11 @@ def _data_cases(folder: Path) -> dict[str, tuple[str, Path]]:
     dense = {**predictions, "frames": [{**predictions["frames"][0], "boxes_xyxy": boxes, "scores": [0.5] * 1001,
                                         "classes": [0] * 1001, "gt_boxes_xyxy": boxes, "gt_classes": [0] * 1001}]}
     (folder / "dense.json").write_text(json.dumps(dense))
+    empty_crops = CropSet(np.zeros((2, 2, 0, 0, 3), np.uint8), np.zeros(2, np.float32), np.array([True, False]),
+                          np.zeros(2, np.float32), np.zeros(2, np.int32), np.array(["a"]))
+    save_crops(folder / "crops-0-px.npz", empty_crops)  # consistent arrays, crops too small for the verifier
     return {"predictions-5000-digit-frame": ("json", folder / "digits.json"),
+            "npz-crops-of-0-px": ("npz", folder / "crops-0-px.npz"),
             "predictions-1001-boxes-in-a-frame": ("json", folder / "dense.json"),
             "npz-header-shape-1e13": ("npz", folder / "shape-1e13.npz"),
             "npz-corrupt-deflate": ("npz", folder / "corrupt-deflate.npz")}

@@ -136,13 +136,14 @@ def load_crops(path: str | Path) -> CropSet:
     arrays = read_npz(path, [f.name for f in fields(CropSet)], "crop set written by `transvisdrone verifier harvest`")
     crops, names, video = arrays["crops"], arrays["names"], arrays["video"]
     consistent = (crops.ndim == 5 and crops.dtype == np.uint8 and crops.shape[-1] == 3
-                  and crops.shape[2] == crops.shape[3] and names.ndim == 1 and names.dtype.kind == "U"
+                  and crops.shape[2] == crops.shape[3] and 8 <= crops.shape[2] <= 512
+                  and names.ndim == 1 and names.dtype.kind == "U"
                   and all(arrays[k].shape == crops.shape[:1] for k in ("log_sides", "labels", "scores", "video"))
                   and arrays["labels"].dtype == bool and video.dtype.kind in "iu"
                   and (video.size == 0 or 0 <= video.min() <= video.max() < len(names)))
     if not consistent:
         raise DataError(f"{path}: not a crop set written by `transvisdrone verifier harvest` (its arrays' shapes, "
-                        f"dtypes or video indices do not fit together)")
+                        f"dtypes or video indices do not fit together, or its crops are not square, 8-512 px)")
     return CropSet(**arrays)
 
 
