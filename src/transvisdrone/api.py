@@ -16,6 +16,7 @@ from .data.letterbox import letterbox_params
 from .errors import ConfigError
 from .inference.clip_runner import ClipRunner, InferenceSettings
 from .inference.postprocess import Detections
+from .inference.tiles import check_tile_scale, cut_tiles, merge_tiles, plan_tiles
 from .models import TransVisDrone, build_model
 from .models.verifier import ClipVerifier
 from .weights.format import inference_setup, model_from_weights, save_weights, shipped_weights
@@ -24,6 +25,7 @@ from .weights.verifier_file import chosen_verifier, load_verifier
 
 if TYPE_CHECKING:
     from .stream.engine import FrameResult, StreamingDetector
+    from .stream.tiled import TiledStreamingDetector
     from .stream.tracker import ByteTracker
 
 
@@ -86,7 +88,8 @@ class Detector:
     @torch.inference_mode()
     def predict(self, frames: Sequence[np.ndarray] | np.ndarray, img_size: int | None = None, conf: float = 0.25,
                 iou: float = 0.45, max_detections: int = 300, batch_size: int = 8,
-                classes: Sequence[int | str] | None = None, augment: bool = False) -> list[Detections]:
+                classes: Sequence[int | str] | None = None, augment: bool = False,
+                tile_scale: float | None = None) -> list[Detections]:
         """Detect in consecutive frames of one video; frame f is scored on the causal clip ending at f.
 
         Each frame's backbone + neck features are computed once and reused by every clip it is in.
@@ -100,19 +103,33 @@ class Detector:
             batch_size: Frames per backbone batch and clips per temporal batch.
             classes: Report only these classes, by name (`["drone"]`) or index (None: all).
             augment: Horizontal-flip test-time augmentation (`inference.flip_tta`; twice the compute).
+            tile_scale: See frames at this many source pixels per input pixel: a frame larger than the
+                input at that scale is run as overlapping input-sized tiles, each a video of its own,
+                plus the whole frame as without tiling, merged (`inference.tiles`). None: no tiling.
 
         Returns:
             One `Detections` per frame, boxes in original-frame pixels.
         """
         if len(frames) == 0:
             return []
-        img_size = self.setup.input_size(img_size)
-        settings = InferenceSettings(img_size, conf, iou, max_detections, batch_size, self.cfg.class_indices(classes),
-                                     augment)
-        runner = ClipRunner(self.model, settings, self.verifier)
-        box = letterbox_params(frames[0].shape[:2], img_size, max(self.cfg.strides), square=False)
         if any(f.shape[:2] != frames[0].shape[:2] for f in frames):
             raise ValueError("all frames of one video must have the same size")
+        settings = InferenceSettings(self.setup.input_size(img_size), conf, iou, max_detections, batch_size,
+                                     self.cfg.class_indices(classes), augment)
+        grid = None if tile_scale is None else plan_tiles(frames[0].shape[:2], tile_scale, _tile_size(settings))
+        coarse = self._predict(frames, settings)
+        if grid is None or not grid.tiled:
+            return coarse
+        tiles = [cut_tiles(frame, grid) for frame in frames]
+        per_tile = [self._predict([cut[k] for cut in tiles], settings) for k in range(len(grid.windows))]
+        return [merge_tiles([dets[i] for dets in per_tile], grid, coarse[i], iou, max_detections)
+                for i in range(len(frames))]
+
+    def _predict(self, frames: Sequence[np.ndarray], settings: InferenceSettings) -> list[Detections]:
+        """`predict` without tiling: every frame at `settings.img_size`, on its causal clip."""
+        img_size, batch_size = settings.img_size, settings.batch_size
+        runner = ClipRunner(self.model, settings, self.verifier)
+        box = letterbox_params(frames[0].shape[:2], img_size, max(self.cfg.strides), square=False)
         feats = [torch.cat(parts, dim=1) for parts in zip(*(runner.extract(frames[i:i + batch_size], box)
                                                             for i in range(0, len(frames), batch_size)), strict=True)]
         t, results = self.cfg.num_frames, []
@@ -126,34 +143,46 @@ class Detector:
     def stream_engine(self, img_size: int | None = None, conf: float = 0.25, iou: float = 0.45,
                       max_detections: int = 300, track: bool = False, cache_layers: bool = False,
                       classes: Sequence[int | str] | None = None, augment: bool = False,
-                      track_low_conf: float | None = None) -> tuple[StreamingDetector, ByteTracker | None]:
+                      track_low_conf: float | None = None, tile_scale: float | None = None
+                      ) -> tuple[StreamingDetector | TiledStreamingDetector, ByteTracker | None]:
         """The streaming engine and tracker `stream` runs, built (and its options checked) at once.
 
         Raises:
-            ConfigError: An option the model cannot run (`cache_layers` on a non-causal model, an unknown class).
+            ConfigError: An option the model cannot run (`cache_layers` on a non-causal model, an unknown class,
+                `tile_scale` for weights without one input size).
         """
         from .stream.engine import StreamingDetector
+        from .stream.tiled import TiledStreamingDetector
         from .stream.tracker import ByteTracker
 
         tracker = ByteTracker.for_threshold(conf, track_low_conf) if track else None
-        engine = StreamingDetector.from_model(self.model, cache_layers=cache_layers,
-                                              img_size=self.setup.input_size(img_size),
-                                              conf=tracker.low if tracker else conf, iou=iou,
-                                              max_detections=max_detections, classes=self.cfg.class_indices(classes),
-                                              augment=augment, verifier=self.verifier)
-        return engine, tracker
+        size, indices = self.setup.input_size(img_size), self.cfg.class_indices(classes)
+
+        def make(streams: int) -> StreamingDetector:
+            return StreamingDetector.from_model(self.model, cache_layers=cache_layers, img_size=size,
+                                                conf=tracker.low if tracker else conf, iou=iou,
+                                                max_detections=max_detections, classes=indices, augment=augment,
+                                                verifier=self.verifier, num_streams=streams, square=False)
+
+        if tile_scale is None:
+            return make(1), tracker
+        _tile_size(InferenceSettings(size))
+        check_tile_scale(tile_scale)
+        return TiledStreamingDetector(make, tile_scale, iou, max_detections), tracker
 
     def stream(self, source: str | int | Path | Iterable[np.ndarray], img_size: int | None = None, conf: float = 0.25,
                iou: float = 0.45, max_detections: int = 300, track: bool = False,
                cache_layers: bool = False, classes: Sequence[int | str] | None = None,
-               augment: bool = False, track_low_conf: float | None = None) -> Iterator[FrameResult]:
+               augment: bool = False, track_low_conf: float | None = None,
+               tile_scale: float | None = None) -> Iterator[FrameResult]:
         """Detect frame by frame as frames arrive, each on its causal clip (`stream.engine.StreamingDetector`).
 
         The options are checked when `stream` is called, before any frame is read.
 
         Args:
             source: Video file, frame folder or glob, camera index, stream URL, or BGR frames.
-            img_size, conf, iou, max_detections, classes, augment: As for `predict`.
+            img_size, conf, iou, max_detections, classes, augment, tile_scale: As for `predict`; with
+                `tile_scale` each tile is a stream of its own (`stream.tiled`).
             track: Link detections into tracks (`stream.tracker.ByteTracker`); results then carry track ids. Only
                 detections scored at least `conf` are yielded; lower ones (down to min(0.1, conf)) still
                 continue their tracks.
@@ -165,11 +194,18 @@ class Detector:
             One `stream.engine.FrameResult` per frame, boxes in original-frame pixels.
         """
         engine, tracker = self.stream_engine(img_size, conf, iou, max_detections, track, cache_layers, classes,
-                                             augment, track_low_conf)
+                                             augment, track_low_conf, tile_scale)
         return _stream(engine, source, tracker, track_low_conf)
 
 
-def _stream(engine: StreamingDetector, source: str | int | Path | Iterable[np.ndarray],
+def _tile_size(settings: InferenceSettings) -> int:
+    """The side of a tile: the network input's (tiles need weights that run at one input size)."""
+    if settings.img_size is None:
+        raise ConfigError("tiling needs an input size: these weights run each frame at its own size; give img_size")
+    return settings.img_size
+
+
+def _stream(engine: StreamingDetector | TiledStreamingDetector, source: str | int | Path | Iterable[np.ndarray],
             tracker: ByteTracker | None, track_low_conf: float | None) -> Iterator[FrameResult]:
     """`stream.engine.stream_frames` over `source`, opened here and closed at the end."""
     from .stream.engine import stream_frames

@@ -65,7 +65,7 @@ def test_a_frame_folder_names_skipped_files_and_stops_or_skips_an_unreadable_fra
     assert names == [f"frame_{i}.png" if i != 9 else "frame 9.webp" for i in range(12)]
 
 
-def test_frames_far_larger_than_the_input_are_warned_about_once(weights, tmp_path, capsys):
+def test_frames_far_larger_than_the_input_are_warned_about_once_unless_tiled(weights, tmp_path, capsys):
     folder = tmp_path / "big"
     folder.mkdir()
     for i in range(3):
@@ -76,6 +76,14 @@ def test_frames_far_larger_than_the_input_are_warned_about_once(weights, tmp_pat
     assert err.count("WARNING big: 160x96 frames are shrunk 2.5x to the 64 px input") == 1 and "--img 160" in err
     assert main([*base, "--img", "96"]) == 0  # 1.7x: no warning
     assert "shrunk" not in capsys.readouterr().err
+    assert main([*base, "--img", "64", "--tile-scale", "1"]) == 0  # tiled at their own scale: no warning
+    captured = capsys.readouterr()
+    assert "shrunk" not in captured.err and "tiles 3x2 at scale 1 (+ the whole frame)" in captured.out
+    rows = [json.loads(line) for line in (tmp_path / "o" / "big.jsonl").read_text().splitlines()]
+    assert len(rows) == 3
+    assert main(["detect", str(folder), "--backend", "onnxruntime", "--weights", str(tmp_path),
+                 "--tile-scale", "1"]) == 2
+    assert "--tile-scale runs on --backend torch only" in capsys.readouterr().err
 
 
 def test_val_warns_once_about_large_frames_and_says_how_it_ran(weights, synth_yaml, tmp_path, capsys):

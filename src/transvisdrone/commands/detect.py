@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..stream.writers import FORMATS
-from .options import device, img_size, positive_int, probability
+from .options import device, img_size, positive_float, positive_int, probability
 from .run_summary import run_settings
 from .threads_args import add_threads_argument, apply_threads
 from .verifier_args import add_verifier_arguments, verifier_choice
@@ -33,6 +33,10 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--img", type=img_size,
                    help="network input size, longer side (default: the size the weights were trained at; "
                         "each frame's own size for weights trained on native windows)")
+    p.add_argument("--tile-scale", type=positive_float, metavar="S",
+                   help="see frames at S source pixels per input pixel: a frame larger than the input at that scale "
+                        "runs as overlapping input-sized tiles, each with its own clip of features, plus the whole "
+                        "frame, merged (e.g. 1 for drones at their own size; --backend torch; default: no tiling)")
     p.add_argument("--conf", type=probability, default=0.25,
                    help="score threshold: only detections scored at least this are written (default 0.25)")
     p.add_argument("--iou", type=probability, default=0.45, help="NMS IoU threshold (default 0.45)")
@@ -82,7 +86,8 @@ def _prepare(args: argparse.Namespace) -> tuple[StreamingDetector, ByteTracker |
         detector = Detector.from_weights(weights, args.device, verifier or False)
         engine, tracker = detector.stream_engine(args.img, args.conf, args.iou, track=args.track,
                                                  cache_layers=args.cache_layers, classes=args.classes,
-                                                 augment=args.augment, track_low_conf=args.track_low_conf)
+                                                 augment=args.augment, track_low_conf=args.track_low_conf,
+                                                 tile_scale=args.tile_scale)
         return engine, tracker, detector.cfg.names, verifier
     from ..errors import ConfigError
     from ..export.onnx_backend import OnnxStreamBackend
@@ -90,7 +95,8 @@ def _prepare(args: argparse.Namespace) -> tuple[StreamingDetector, ByteTracker |
 
     if args.weights is None:
         raise ConfigError("--backend onnxruntime needs --weights: an export's .onnx.json or its folder")
-    for flag, given in (("--augment", args.augment), ("--cache-layers", args.cache_layers)):
+    for flag, given in (("--augment", args.augment), ("--cache-layers", args.cache_layers),
+                        ("--tile-scale", args.tile_scale is not None)):
         if given:
             raise ConfigError(f"{flag} runs on --backend torch only")
     backend = OnnxStreamBackend(args.weights, args.device)
@@ -149,7 +155,9 @@ def run(args: argparse.Namespace) -> int:
     source = open_source(args.source, on_bad_frame=args.on_bad_frame)
     results = stream_frames(engine, source, tracker, args.track_low_conf)
     first = _first(results, source)
-    if first is not None and (warning := scale_warning(first.image.shape[:2], engine.img_size, source.name)):
+    warning = None if first is None or engine.tiling else scale_warning(first.image.shape[:2], engine.img_size,
+                                                                         source.name)
+    if warning:
         print(warning, file=sys.stderr)
     out = Path(args.out)
     writer = open_writer(args.format, out, source.name, names)
@@ -178,7 +186,8 @@ def run(args: argparse.Namespace) -> int:
     dropped = f", {source.dropped} dropped" if source.live else ""
     skipped = f", {len(source.unreadable)} unreadable skipped" if source.unreadable else ""
     rate = f"{count / max(elapsed, 1e-9):.1f} FPS{dropped}{skipped}"
-    ran = run_settings(args.backend, engine.img_size, verifier, engine.input_size())
+    ran = run_settings(args.backend, engine.img_size, verifier, engine.input_size(),
+                       engine.tiling)
     print(f"{source.name}: {count} frames in {elapsed:.1f} s ({rate})"
           f"{' (interrupted)' if interrupted else ''}; {ran}; "
           f"detections scored >= {written:g}: {writer.path}" + (f"; video: {video.path}" if video is not None else ""))

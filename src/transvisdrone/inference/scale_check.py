@@ -18,6 +18,6 @@ def scale_warning(frame_size: tuple[int, int], img_size: int | None, name: str) 
         return None
     native = -(-max(height, width) // 32) * 32
     return (f"WARNING {name}: {width}x{height} frames are shrunk {shrink:.1f}x to the {img_size} px input, so their "
-            f"drones shrink {shrink:.1f}x as well and small ones vanish (often no detection at all); crop the frames "
-            f"to the region of interest, or run at their scale with --img {native} (slower, and not the scale the "
-            f"weights were trained at)")
+            f"drones shrink {shrink:.1f}x as well and small ones vanish (often no detection at all); see them in "
+            f"tiles at the scale the weights were trained at with --tile-scale (1: each input pixel a frame pixel; "
+            f"slower), crop the frames to the region of interest, or run whole at --img {native}")

@@ -117,6 +117,8 @@ class StreamingDetector:
         verifier: Rescore every detection from crops of the stream's last frames (`inference.verify.verify`).
     """
 
+    tiling: str | None = None  # frames are not tiled (`stream.tiled.TiledStreamingDetector` tiles them)
+
     def __init__(self, backend: StreamBackend, num_streams: int = 1, img_size: int | None = 640, conf: float = 0.25,
                  iou: float = 0.45, max_detections: int = 300, square: bool | None = None,
                  profile: bool = False, classes: Collection[int] | None = None, augment: bool = False,

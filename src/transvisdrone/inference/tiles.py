@@ -1,0 +1,142 @@
+"""Scale-aware tiling: a frame larger than the network input, seen at a given pixel scale, as overlapping
+tiles of the input's size, and the tiles' detections merged back into the frame (DESIGN.md, "Scale").
+
+At scale `s` (source pixels per input pixel) a H x W frame becomes a H/s x W/s image; where that is
+larger than the `tile` x `tile` input it is covered by tiles of that size overlapping by `overlap`
+pixels, evenly spread from edge to edge. Each tile owns a core region, the cores partitioning the
+image (each border between two tiles at the middle of their overlap), and keeps only the detections
+whose centre lies in its core: an object at most `overlap` pixels across is wholly inside the tile
+that owns it, so one cut by a seam is found once, by that tile. Larger objects are left to the coarse
+pass, the whole frame at the input size as without tiling, whose detections join the tiles' in one
+class-aware NMS.
+
+The geometry and merge are written here, not taken from sahi or supervision: the streaming engine
+keeps one feature cache per tile (`stream.tiled`), which needs the tiles fixed per video and
+identical in size, and core ownership instead of sahi's overlap-based merging makes "found once"
+exact; the merge's NMS is torchvision's.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import torch
+from torchvision.ops import batched_nms
+
+from ..errors import ConfigError
+from .postprocess import Detections
+
+#: Share of the tile size that neighbouring tiles overlap by, by default (as sahi's 0.2).
+OVERLAP_RATIO = 0.2
+
+
+def _starts(length: int, tile: int, overlap: int) -> list[int]:
+    """Tile starts along one axis: one tile if it fits, else evenly spread tiles from 0 to length - tile."""
+    if length <= tile:
+        return [0]
+    count = math.ceil((length - overlap) / (tile - overlap))
+    return [round(i * (length - tile) / (count - 1)) for i in range(count)]
+
+
+def _cores(starts: list[int], tile: int, length: int) -> list[tuple[float, float]]:
+    """The part of the axis each tile owns: from the middle of its overlap with the previous tile to the
+    middle of its overlap with the next (the first from 0, the last to `length`)."""
+    ends = [min(s + tile, length) for s in starts]
+    cuts = [0.0] + [(ends[i] + starts[i + 1]) / 2 for i in range(len(starts) - 1)] + [float(length)]
+    return list(zip(cuts[:-1], cuts[1:], strict=True))
+
+
+@dataclass(frozen=True)
+class TileGrid:
+    """The tiles of one video's frames.
+
+    Attributes:
+        frame_size: (H, W) of the source frames, pixels.
+        scale: Source pixels per tile pixel.
+        image_size: (h, w) of the frame at that scale, the image the tiles cut.
+        windows: Per tile (x0, y0, x1, y1) in the scaled image, all the same size.
+        cores: Per tile (x0, y0, x1, y1), the part of the scaled image whose detections it keeps.
+        grid: (columns, rows) of tiles.
+    """
+
+    frame_size: tuple[int, int]
+    scale: float
+    image_size: tuple[int, int]
+    windows: tuple[tuple[int, int, int, int], ...]
+    cores: tuple[tuple[float, float, float, float], ...]
+    grid: tuple[int, int]
+
+    @property
+    def tiled(self) -> bool:
+        """More than one tile: a frame that fits in one runs as without tiling."""
+        return len(self.windows) > 1
+
+
+def check_tile_scale(scale: float) -> None:
+    """Refuse a scale that is not a positive, finite number (ConfigError)."""
+    if isinstance(scale, bool) or not (isinstance(scale, int | float) and math.isfinite(scale) and scale > 0):
+        raise ConfigError(f"a tile scale must be a positive number of source pixels per input pixel, got {scale}")
+
+
+def plan_tiles(frame_size: tuple[int, int], scale: float, tile: int, overlap: int | None = None) -> TileGrid:
+    """The tiles covering (H, W) frames at `scale` with `tile` x `tile` inputs overlapping by `overlap`
+    pixels (default: `OVERLAP_RATIO` of the tile). Along an axis shorter than the tile, the tile is as
+    long as the axis.
+
+    Raises:
+        ConfigError: A scale that is not positive, or an overlap not smaller than the tile.
+    """
+    check_tile_scale(scale)
+    overlap = round(OVERLAP_RATIO * tile) if overlap is None else overlap
+    if not 0 <= overlap < tile:
+        raise ConfigError(f"a tile overlap of {overlap} px must be at least 0 and below the tile's {tile} px")
+    h, w = frame_size
+    image = (max(1, round(h / scale)), max(1, round(w / scale)))
+    ys, xs = _starts(image[0], tile, overlap), _starts(image[1], tile, overlap)
+    th, tw = min(tile, image[0]), min(tile, image[1])
+    rows, cols = _cores(ys, th, image[0]), _cores(xs, tw, image[1])
+    windows = tuple((x, y, x + tw, y + th) for y in ys for x in xs)
+    cores = tuple((cx0, cy0, cx1, cy1) for cy0, cy1 in rows for cx0, cx1 in cols)
+    return TileGrid((h, w), float(scale), image, windows, cores, (len(xs), len(ys)))
+
+
+def cut_tiles(frame: np.ndarray, grid: TileGrid) -> list[np.ndarray]:
+    """The tiles of one frame (H, W[, 3]) uint8: the frame at the grid's scale, cut into its windows."""
+    if frame.shape[:2] != grid.frame_size:
+        raise ValueError(f"a {frame.shape[1]}x{frame.shape[0]} frame in a video of "
+                         f"{grid.frame_size[1]}x{grid.frame_size[0]} frames")
+    h, w = grid.image_size
+    image = frame if (h, w) == frame.shape[:2] else cv2.resize(frame, (w, h), interpolation=cv2.INTER_AREA)
+    return [np.ascontiguousarray(image[y0:y1, x0:x1]) for x0, y0, x1, y1 in grid.windows]
+
+
+def merge_tiles(per_tile: Sequence[Detections], grid: TileGrid, coarse: Detections | None, iou: float,
+                max_detections: int) -> Detections:
+    """One frame's detections from its tiles' (tile pixels) and the coarse pass's (frame pixels).
+
+    Each tile keeps the detections centred in its core; they are moved into the frame and joined by
+    the coarse pass's, then one class-aware NMS at `iou` and the `max_detections` best remain.
+    """
+    boxes, scores, classes = [], [], []
+    for dets, (x0, y0, _, _), (cx0, cy0, cx1, cy1) in zip(per_tile, grid.windows, grid.cores, strict=True):
+        placed = dets.boxes_xyxy.reshape(-1, 4) + np.array([x0, y0, x0, y0], np.float32)
+        centre_x, centre_y = placed[:, [0, 2]].mean(1), placed[:, [1, 3]].mean(1)
+        own = (centre_x >= cx0) & (centre_x < cx1) & (centre_y >= cy0) & (centre_y < cy1)
+        boxes.append(placed[own] * grid.scale)
+        scores.append(dets.scores[own])
+        classes.append(dets.classes[own])
+    if coarse is not None:
+        boxes.append(coarse.boxes_xyxy.reshape(-1, 4))
+        scores.append(coarse.scores)
+        classes.append(coarse.classes)
+    h, w = grid.frame_size
+    all_boxes = np.clip(np.concatenate(boxes).astype(np.float32), 0, [w, h, w, h]).astype(np.float32)
+    all_scores = np.concatenate(scores).astype(np.float32)
+    all_classes = np.concatenate(classes).astype(np.int64)
+    keep = batched_nms(torch.from_numpy(all_boxes), torch.from_numpy(all_scores), torch.from_numpy(all_classes),
+                       iou)[:max_detections].numpy()
+    return Detections(all_boxes[keep], all_scores[keep], all_classes[keep])

@@ -1,0 +1,66 @@
+"""Tiled streaming: every tile of a frame a stream of its own, so each keeps its causal clip of features.
+
+The tiles (`inference.tiles`) are fixed by the first frame's size. They run as the streams of one
+`StreamingDetector`, batched in one backbone + neck call per frame, each with its own feature
+cache (the temporal blocks see the same tile over T frames, and each tile of each frame is
+extracted once); the whole frame runs as a second, single-stream engine (the coarse pass), and
+the two are merged as `Detector.predict(..., tile_scale=)` merges them, so streaming equals clip
+scoring, tile for tile.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from ..inference.postprocess import Detections
+from ..inference.tiles import TileGrid, cut_tiles, merge_tiles, plan_tiles
+from .engine import StreamingDetector
+
+#: Builds an engine of `num_streams` streams at the whole frame's letterbox (`square=False`).
+EngineFactory = Callable[[int], StreamingDetector]
+
+
+class TiledStreamingDetector:
+    """A single-stream engine that sees each frame at `scale` as overlapping input-sized tiles.
+
+    Args:
+        make_engine: Builds the engines: `make_engine(1)` for the coarse pass, `make_engine(n)` for n tiles.
+        scale: Source pixels per input pixel.
+        iou, max_detections: Of the merge (as the engines').
+    """
+
+    def __init__(self, make_engine: EngineFactory, scale: float, iou: float, max_detections: int) -> None:
+        self.make_engine, self.scale, self.iou, self.max_detections = make_engine, scale, iou, max_detections
+        self.coarse = make_engine(1)
+        self.img_size = self.coarse.img_size
+        self.grid: TileGrid | None = None
+        self.tiles: StreamingDetector | None = None
+
+    def __call__(self, frame: np.ndarray) -> Detections:
+        """The next frame (BGR (H, W, 3) or grey (H, W) uint8) -> its `Detections`, original pixels."""
+        if self.grid is None:
+            self.grid = plan_tiles(frame.shape[:2], self.scale, self.img_size)
+            self.tiles = self.make_engine(len(self.grid.windows)) if self.grid.tiled else None
+        coarse = self.coarse(frame)
+        if self.tiles is None:
+            return coarse
+        per_tile = self.tiles.update(cut_tiles(frame, self.grid))
+        return merge_tiles(per_tile, self.grid, coarse, self.iou, self.max_detections)
+
+    def reset(self) -> None:
+        """Forget the video: the next frame starts new clips (and may have another size)."""
+        self.coarse.reset()
+        self.grid, self.tiles = None, None
+
+    def input_size(self, stream: int = 0) -> tuple[int, int] | None:
+        """(height, width) of the coarse pass's network input, None before the first frame."""
+        return self.coarse.input_size(stream)
+
+    @property
+    def tiling(self) -> str:
+        """How frames are tiled, for summary lines: `tiles 3x2 at scale 2 (+ the whole frame)`."""
+        if self.grid is None or not self.grid.tiled:
+            return f"tiling at scale {self.scale:g}: frames fit one tile"
+        return f"tiles {self.grid.grid[0]}x{self.grid.grid[1]} at scale {self.scale:g} (+ the whole frame)"
