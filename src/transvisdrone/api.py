@@ -115,7 +115,7 @@ class Detector:
         if any(f.shape[:2] != frames[0].shape[:2] for f in frames):
             raise ValueError("all frames of one video must have the same size")
         settings = InferenceSettings(self.setup.input_size(img_size), conf, iou, max_detections, batch_size,
-                                     self.cfg.class_indices(classes), augment)
+                                     self.cfg.class_indices(classes), augment, tile_scale)
         grid = None if tile_scale is None else plan_tiles(frames[0].shape[:2], tile_scale, _tile_size(settings))
         coarse = self._predict(frames, settings)
         if grid is None or not grid.tiled:

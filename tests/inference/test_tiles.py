@@ -96,3 +96,29 @@ def test_tiled_streaming_equals_tiled_clip_scoring(confident_model):
         distance = np.abs(g.boxes_xyxy[:, None] - e.boxes_xyxy[None]).max(axis=2)  # D,D
         assert distance.min(axis=1).max() < 1e-2 and distance.min(axis=0).max() < 1e-2
         np.testing.assert_allclose(np.sort(g.scores), np.sort(e.scores), atol=1e-4)
+
+
+def test_evaluation_tiles_frames_as_predict_does_and_val_says_so(confident_model, synth_yaml, tmp_path, capsys):
+    from transvisdrone.cli import main
+    from transvisdrone.data.dataset_yaml import load_dataset_spec
+    from transvisdrone.data.sources import load_split
+    from transvisdrone.engine.evaluation import detect_video, eval_settings
+
+    detector = Detector(confident_model)
+    video = load_split(load_dataset_spec(synth_yaml), "test")[0]  # 128x96 frames: 2x1 tiles of 64 px at scale 1
+    scored = [3, 7, 11]
+    got, processed = detect_video(detector, video, scored, eval_settings(img_size=64, conf=0.25, tile_scale=1.0))
+    frames = [video.frame(i) for i in range(12)]
+    expected = detector.predict(frames, img_size=64, conf=0.25, tile_scale=1.0)
+    assert processed == 12 and sum(len(d) for d in got) > 0
+    for g, i in zip(got, scored, strict=True):
+        assert len(g) == len(expected[i])
+        np.testing.assert_allclose(np.sort(g.scores), np.sort(expected[i].scores), atol=1e-4)
+    weights = tmp_path / "tiny.safetensors"
+    detector.save(weights)
+    assert main(["val", "--weights", str(weights), "--data", str(synth_yaml), "--img", "64", "--tile-scale", "1",
+                 "--out", str(tmp_path / "val"), "--no-progress", "--cache-dir", str(tmp_path / "cache")]) == 0
+    out = capsys.readouterr().out
+    assert "tiles at scale 1 (+ the whole frame)" in out
+    assert main(["val", "--weights", str(weights), "--data", str(synth_yaml), "--tile-scale", "1",
+                 "--cache-max-side", "64", "--out", str(tmp_path / "v2")]) == 2

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 from ..data.config import default_cache_dir
 from ..errors import ConfigError
-from .options import device, img_size, positive_int, probability
+from .options import device, img_size, positive_float, positive_int, probability
 from .run_summary import run_settings
 from .threads_args import add_threads_argument, apply_threads
 from .verifier_args import add_verifier_arguments, verifier_choice
@@ -30,6 +30,9 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--img", type=img_size,
                    help="longer side of the network input (default: the size the weights were trained at; "
                         "each video's own size for weights trained on native windows)")
+    p.add_argument("--tile-scale", type=positive_float, metavar="S",
+                   help="see frames at S source pixels per input pixel, in tiles plus the whole frame (as detect "
+                        "--tile-scale; every frame up to the last scored one streams; default: no tiling)")
     p.add_argument("--every", type=positive_int, default=4,
                    help="score every k-th frame of interest (default 4, the Dogfight protocol)")
     p.add_argument("--conf", type=probability, default=0.001, help="score threshold before NMS (default 0.001)")
@@ -72,6 +75,8 @@ def _evaluate(args: argparse.Namespace
         raise ConfigError("val needs --data (or --predictions FILE to re-score)")
     if args.no_cache and args.cache_max_side:
         raise ConfigError("--no-cache decodes full-size frames; it cannot be combined with --cache-max-side")
+    if args.tile_scale is not None and args.cache_max_side:
+        raise ConfigError("--tile-scale sees frames at their own pixels; --cache-max-side would shrink them first")
     args.weights = weights_or_shipped(args.weights)
     spec = load_dataset_spec(args.data)
     if args.split not in spec.splits:
@@ -81,9 +86,11 @@ def _evaluate(args: argparse.Namespace
     args.img = detector.setup.input_size(args.img)
     cache_dir = None if args.no_cache else args.cache_dir
     videos = load_split(spec, args.split, cache_dir, cache_max_side=args.cache_max_side)
-    _warn_scale(videos, args.img)
+    if args.tile_scale is None:
+        _warn_scale(videos, args.img)
     settings = eval_settings(img_size=args.img, conf=args.conf, iou=args.iou, batch_size=args.batch,
-                            classes=detector.cfg.class_indices(args.classes), augment=args.augment)
+                            classes=detector.cfg.class_indices(args.classes), augment=args.augment,
+                            tile_scale=args.tile_scale)
     result = evaluate_videos(detector, videos, args.every, settings, progress=not args.no_progress)
     write_predictions_file(args.out / "predictions.json", result.truths, result.predictions, result.fps)
     timing = {"fps": result.scored_per_second, "fps_processed": result.processed_per_second,
@@ -92,9 +99,11 @@ def _evaluate(args: argparse.Namespace
               "settings": {"weights": str(args.weights), "verifier": verifier and str(verifier),
                            "data": str(args.data), "split": args.split,
                            "every": args.every, "img": args.img, "conf": args.conf, "iou": args.iou,
-                           "augment": args.augment, "num_frames": detector.cfg.num_frames,
+                           "augment": args.augment, "tile_scale": args.tile_scale,
+                           "num_frames": detector.cfg.num_frames,
                            "device": str(detector.device)},
-              "ran": run_settings("torch", args.img, verifier)}
+              "ran": run_settings("torch", args.img, verifier, tiling=None if args.tile_scale is None else
+                                  f"tiles at scale {args.tile_scale:g} (+ the whole frame)")}
     return result.truths, result.predictions, result.fps, timing
 
 

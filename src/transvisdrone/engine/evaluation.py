@@ -101,6 +101,8 @@ def detect_video(detector: Detector, video: Video, frames: Sequence[int],
         (one `Detections` per scored frame in original-frame pixels, frames run through backbone + neck).
     """
     settings = settings or eval_settings()
+    if settings.tile_scale is not None:
+        return _detect_video_tiled(detector, video, frames, settings, on_scored)
     runner = ClipRunner(detector.model, settings, detector.verifier)
     clips = [clip_indices(f, detector.cfg.num_frames, 1) for f in frames]
     needed = sorted({i for clip in clips for i in clip})
@@ -133,6 +135,24 @@ def detect_video(detector: Detector, video: Video, frames: Sequence[int],
                 del store[i]
                 images.pop(i, None)
     return results, len(needed)
+
+
+def _detect_video_tiled(detector: Detector, video: Video, frames: Sequence[int], settings: InferenceSettings,
+                        on_scored: Callable[[int], None] | None) -> tuple[list[Detections], int]:
+    """`detect_video` with tiles (`settings.tile_scale`): every frame up to the last scored one streams
+    through `stream.tiled.TiledStreamingDetector`, which equals tiled clip scoring (tested)."""
+    engine, _ = detector.stream_engine(settings.img_size, settings.conf, settings.iou, settings.max_detections,
+                                       classes=settings.classes, augment=settings.augment,
+                                       tile_scale=settings.tile_scale)
+    wanted, results = set(frames), []
+    last = max(frames, default=-1)
+    for index in range(last + 1):
+        detections = engine(_read(video, index))
+        if index in wanted:
+            results.append(detections)
+            if on_scored is not None:
+                on_scored(1)
+    return results, last + 1
 
 
 def _frame_pair(video: Video, frame: int, det: Detections) -> tuple[FrameTruth, FramePredictions]:

@@ -46,6 +46,9 @@ class InferenceSettings:
         batch_size: Frames per backbone batch and clips per temporal batch.
         classes: Report only these class indices (None: all).
         augment: Horizontal-flip test-time augmentation (`inference.flip_tta`; twice the compute).
+        tile_scale: Source pixels per input pixel at which a frame larger than the input runs as
+            tiles plus the whole frame (`inference.tiles`); None: every frame whole. The runner
+            itself scores whole inputs: `Detector.predict` and evaluation cut the tiles.
     """
 
     img_size: int | None = 640
@@ -55,6 +58,7 @@ class InferenceSettings:
     batch_size: int = 8
     classes: tuple[int, ...] | None = None
     augment: bool = False
+    tile_scale: float | None = None
 
 
 def frame_to_tensor(frame: np.ndarray, box: Letterbox) -> torch.Tensor:
