@@ -21,6 +21,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _commit() -> str | None:
+    """The checked-out commit the fuzzer ran on, where this is a git checkout."""
+    done = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+    return done.stdout.strip() or None
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--examples", type=int, default=1000, help="examples per strategy (default 1000)")
@@ -40,7 +46,7 @@ def main() -> int:
     report.unlink(missing_ok=True)
     summary = {"examples_per_strategy": args.examples, "seconds": round(time.monotonic() - start),
                "pytest_exit": result.returncode, "pytest_tail": result.stdout.strip().splitlines()[-3:],
-               "machine": platform.processor() or platform.machine(), **runs}
+               "machine": platform.processor() or platform.machine(), "commit": _commit(), **runs}
     args.out.write_text(json.dumps(summary, indent=1) + "\n")
     print(f"{runs.get('cases', 0)} inputs, {runs.get('runs', 0)} entry-point runs in {summary['seconds']} s; "
           f"{len(runs.get('findings', []))} broke an entry point (pytest exit {result.returncode}) -> {args.out}")
