@@ -25,6 +25,7 @@ import json
 import os
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
@@ -162,10 +163,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.limit is not None and args.limit < 1:
         parser.error("--limit must be at least 1")
+    return run_build("make_camera_shift", lambda: build(args.data, args.split, args.out, args.seed, args.limit))
+
+
+def run_build(tool: str, build_copy: Callable[[], Path]) -> int:
+    """Call `build_copy()` and say where it wrote, or its error in one line; returns the exit code (0 or 2)."""
     try:
-        path = build(args.data, args.split, args.out, args.seed, args.limit)
+        path = build_copy()
     except (TransVisDroneError, OSError) as err:
-        print(f"make_camera_shift: error: {' '.join(str(err).split())}", file=sys.stderr)
+        print(f"{tool}: error: {' '.join(str(err).split())}", file=sys.stderr)
         return 2
     print(f"wrote {path}")
     return 0

@@ -27,14 +27,14 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from make_camera_shift import ensure_writable, write_split_yaml
+from make_camera_shift import ensure_writable, run_build, write_split_yaml
 
 from transvisdrone.data.cache import is_grey
 from transvisdrone.data.dataset_yaml import load_dataset_spec
 from transvisdrone.data.formats.dogfight import DOGFIGHT_LABEL_SUFFIX, write_dogfight
 from transvisdrone.data.sources import load_split
 from transvisdrone.data.video import Video
-from transvisdrone.errors import ConfigError, DataError, TransVisDroneError
+from transvisdrone.errors import ConfigError, DataError
 
 
 def grid_for(frame_size: tuple[int, int], target: tuple[int, int]) -> tuple[int, int]:
@@ -146,13 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True, help="output folder (gets data.yaml)")
     parser.add_argument("--size", type=_size, default=(1920, 1080), help="target frame size (default 1920x1080)")
     args = parser.parse_args(argv)
-    try:
-        path = build(args.data, args.split, args.out, args.size)
-    except (TransVisDroneError, OSError) as err:
-        print(f"make_high_resolution: error: {' '.join(str(err).split())}", file=sys.stderr)
-        return 2
-    print(f"wrote {path}")
-    return 0
+    return run_build("make_high_resolution", lambda: build(args.data, args.split, args.out, args.size))
 
 
 if __name__ == "__main__":
