@@ -55,8 +55,12 @@ def test_a_drone_cut_by_a_seam_is_found_once():
     cut = _dets([[0.0, 100, 26, 112]], [0.95])  # the right tile sees only the part of it past x = 280
     merged = merge_tiles([left, cut], grid, None, iou=0.45, max_detections=300)
     assert len(merged) == 1 and merged.scores[0] == np.float32(0.9)  # the cut part's centre is not its tile's
-    coarse = _dets([[289.0, 99, 307, 113]], [0.7])  # the whole frame saw it too: one NMS keeps one
-    assert len(merge_tiles([left, right], grid, coarse, iou=0.45, max_detections=300)) == 1
+    loose = _dets([[284.0, 96, 300, 108]], [0.95])  # the whole frame saw it too, loosely: the tiles' to find
+    merged = merge_tiles([left, right], grid, loose, iou=0.45, max_detections=300)
+    np.testing.assert_allclose(merged.boxes_xyxy, [drone])
+    large = _dets([[100.0, 20, 400, 200], [282.0, 97, 308, 114]], [0.6, 0.7])  # 300 px: beyond any one tile
+    merged = merge_tiles([left, right], grid, large, iou=0.45, max_detections=300)
+    np.testing.assert_allclose(merged.boxes_xyxy, [drone, [100.0, 20, 400, 200]])
 
 
 def test_scale_and_overlap_are_checked():

@@ -7,8 +7,9 @@ pixels, evenly spread from edge to edge. Each tile owns a core region, the cores
 image (each border between two tiles at the middle of their overlap), and keeps only the detections
 whose centre lies in its core: an object at most `overlap` pixels across is wholly inside the tile
 that owns it, so one cut by a seam is found once, by that tile. Larger objects are left to the coarse
-pass, the whole frame at the input size as without tiling, whose detections join the tiles' in one
-class-aware NMS.
+pass, the whole frame at the input size as without tiling: its detections larger than the overlap
+join the tiles' in one class-aware NMS (its smaller ones are the tiles' to find, and at the coarse
+pass's smaller scale their boxes are too loose to be suppressed as duplicates).
 
 The geometry and merge are written here, not taken from sahi or supervision: the streaming engine
 keeps one feature cache per tile (`stream.tiled`), which needs the tiles fixed per video and
@@ -61,6 +62,7 @@ class TileGrid:
         windows: Per tile (x0, y0, x1, y1) in the scaled image, all the same size.
         cores: Per tile (x0, y0, x1, y1), the part of the scaled image whose detections it keeps.
         grid: (columns, rows) of tiles.
+        overlap: Pixels of the scaled image that neighbouring tiles share.
     """
 
     frame_size: tuple[int, int]
@@ -69,6 +71,7 @@ class TileGrid:
     windows: tuple[tuple[int, int, int, int], ...]
     cores: tuple[tuple[float, float, float, float], ...]
     grid: tuple[int, int]
+    overlap: int
 
     @property
     def tiled(self) -> bool:
@@ -101,7 +104,7 @@ def plan_tiles(frame_size: tuple[int, int], scale: float, tile: int, overlap: in
     rows, cols = _cores(ys, th, image[0]), _cores(xs, tw, image[1])
     windows = tuple((x, y, x + tw, y + th) for y in ys for x in xs)
     cores = tuple((cx0, cy0, cx1, cy1) for cy0, cy1 in rows for cx0, cx1 in cols)
-    return TileGrid((h, w), float(scale), image, windows, cores, (len(xs), len(ys)))
+    return TileGrid((h, w), float(scale), image, windows, cores, (len(xs), len(ys)), overlap)
 
 
 def cut_tiles(frame: np.ndarray, grid: TileGrid) -> list[np.ndarray]:
@@ -119,7 +122,8 @@ def merge_tiles(per_tile: Sequence[Detections], grid: TileGrid, coarse: Detectio
     """One frame's detections from its tiles' (tile pixels) and the coarse pass's (frame pixels).
 
     Each tile keeps the detections centred in its core; they are moved into the frame and joined by
-    the coarse pass's, then one class-aware NMS at `iou` and the `max_detections` best remain.
+    the coarse pass's larger than the overlap, then one class-aware NMS at `iou` and the
+    `max_detections` best remain.
     """
     boxes, scores, classes = [], [], []
     for dets, (x0, y0, _, _), (cx0, cy0, cx1, cy1) in zip(per_tile, grid.windows, grid.cores, strict=True):
@@ -130,9 +134,11 @@ def merge_tiles(per_tile: Sequence[Detections], grid: TileGrid, coarse: Detectio
         scores.append(dets.scores[own])
         classes.append(dets.classes[own])
     if coarse is not None:
-        boxes.append(coarse.boxes_xyxy.reshape(-1, 4))
-        scores.append(coarse.scores)
-        classes.append(coarse.classes)
+        sides = coarse.boxes_xyxy.reshape(-1, 4) @ np.array([[-1, 0], [0, -1], [1, 0], [0, 1]], np.float32)
+        large = sides.max(1, initial=0) / grid.scale > grid.overlap
+        boxes.append(coarse.boxes_xyxy.reshape(-1, 4)[large])
+        scores.append(coarse.scores[large])
+        classes.append(coarse.classes[large])
     h, w = grid.frame_size
     all_boxes = np.clip(np.concatenate(boxes).astype(np.float32), 0, [w, h, w, h]).astype(np.float32)
     all_scores = np.concatenate(scores).astype(np.float32)
