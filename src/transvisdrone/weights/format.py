@@ -110,11 +110,10 @@ def model_config(path: str | Path) -> ModelConfig:
 
 def _config_of(path: str | Path, meta: dict[str, str]) -> ModelConfig:
     """The validated config of `meta`; any failure is a WeightsError that says the config is invalid."""
-    with reading(path, WeightsError, "model_config metadata"):
-        try:
-            return ModelConfig.from_json(meta["model_config"])
-        except Exception as err:  # noqa: BLE001 - config validation's boundary: say which entry is wrong
-            raise WeightsError(f"{path}: invalid model_config metadata: {one_line(str(err))}") from None
+    try:
+        return ModelConfig.from_json(meta["model_config"])
+    except Exception as err:  # noqa: BLE001 - config validation's boundary: say which entry is wrong
+        raise WeightsError(f"{path}: invalid model_config metadata: {one_line(str(err))}") from None
 
 
 def model_from_weights(path: str | Path, map_location: str | torch.device = "cpu") -> TransVisDrone:

@@ -46,7 +46,7 @@ MEMO_PUT_OPCODES = {"PUT", "BINPUT", "LONG_BINPUT"}
 #: stays far below it; a structure that doubles at each of 30 levels does not.
 EXPANSION_FACTOR = 4
 EXPANDED_ALLOWANCE = 100_000
-#: Longest sequence a container constructor may be called with, and most dimensions of a size.
+#: Most dimensions of a `torch.Size` or a tensor view.
 MAX_DIMS = 64
 
 
