@@ -116,7 +116,8 @@ class Detector:
             raise ValueError("all frames of one video must have the same size")
         settings = InferenceSettings(self.setup.input_size(img_size), conf, iou, max_detections, batch_size,
                                      self.cfg.class_indices(classes), augment, tile_scale)
-        grid = None if tile_scale is None else plan_tiles(frames[0].shape[:2], tile_scale, _tile_size(settings))
+        tile = None if tile_scale is None else _tile_size(settings.img_size)
+        grid = None if tile is None else plan_tiles(frames[0].shape[:2], tile_scale, tile)
         coarse = self._predict(frames, settings)
         if grid is None or not grid.tiled:
             return coarse
@@ -166,7 +167,7 @@ class Detector:
 
         if tile_scale is None:
             return make(1), tracker
-        _tile_size(InferenceSettings(size))
+        _tile_size(size)
         check_tile_scale(tile_scale)
         return TiledStreamingDetector(make, tile_scale, iou, max_detections), tracker
 
@@ -198,11 +199,11 @@ class Detector:
         return _stream(engine, source, tracker, track_low_conf)
 
 
-def _tile_size(settings: InferenceSettings) -> int:
+def _tile_size(img_size: int | None) -> int:
     """The side of a tile: the network input's (tiles need weights that run at one input size)."""
-    if settings.img_size is None:
+    if img_size is None:
         raise ConfigError("tiling needs an input size: these weights run each frame at its own size; give img_size")
-    return settings.img_size
+    return img_size
 
 
 def _stream(engine: StreamingDetector | TiledStreamingDetector, source: str | int | Path | Iterable[np.ndarray],

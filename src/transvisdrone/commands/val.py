@@ -67,6 +67,7 @@ def _evaluate(args: argparse.Namespace
     from ..data.dataset_yaml import load_dataset_spec
     from ..data.sources import load_split
     from ..engine.evaluation import eval_settings, evaluate_videos
+    from ..inference.tiles import tiling_summary
     from ..metrics.predictions_file import write_predictions_file
     from ..weights.format import inference_setup, weights_or_shipped
     from ..weights.verifier_file import chosen_verifier
@@ -102,8 +103,8 @@ def _evaluate(args: argparse.Namespace
                            "augment": args.augment, "tile_scale": args.tile_scale,
                            "num_frames": detector.cfg.num_frames,
                            "device": str(detector.device)},
-              "ran": run_settings("torch", args.img, verifier, tiling=None if args.tile_scale is None else
-                                  f"tiles at scale {args.tile_scale:g} (+ the whole frame)")}
+              "ran": run_settings("torch", args.img, verifier,
+                                  tiling=None if args.tile_scale is None else tiling_summary(args.tile_scale))}
     return result.truths, result.predictions, result.fps, timing
 
 

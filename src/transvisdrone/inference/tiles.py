@@ -107,6 +107,15 @@ def plan_tiles(frame_size: tuple[int, int], scale: float, tile: int, overlap: in
     return TileGrid((h, w), float(scale), image, windows, cores, (len(xs), len(ys)), overlap)
 
 
+def tiling_summary(scale: float, grid: TileGrid | None = None) -> str:
+    """How frames are tiled, for summary lines: `tiles 3x2 at scale 2 (+ the whole frame)`; without a
+    grid (several videos, each its own) `tiles at scale 2 (+ the whole frame)`."""
+    if grid is not None and not grid.tiled:
+        return f"tiling at scale {scale:g}: frames fit one tile"
+    tiles = "tiles" if grid is None else f"tiles {grid.grid[0]}x{grid.grid[1]}"
+    return f"{tiles} at scale {scale:g} (+ the whole frame)"
+
+
 def cut_tiles(frame: np.ndarray, grid: TileGrid) -> list[np.ndarray]:
     """The tiles of one frame (H, W[, 3]) uint8: the frame at the grid's scale, cut into its windows."""
     if frame.shape[:2] != grid.frame_size:

@@ -15,7 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..inference.postprocess import Detections
-from ..inference.tiles import TileGrid, cut_tiles, merge_tiles, plan_tiles
+from ..inference.tiles import TileGrid, cut_tiles, merge_tiles, plan_tiles, tiling_summary
 from .engine import StreamingDetector
 
 #: Builds an engine of `num_streams` streams at the whole frame's letterbox (`square=False`).
@@ -60,7 +60,5 @@ class TiledStreamingDetector:
 
     @property
     def tiling(self) -> str:
-        """How frames are tiled, for summary lines: `tiles 3x2 at scale 2 (+ the whole frame)`."""
-        if self.grid is None or not self.grid.tiled:
-            return f"tiling at scale {self.scale:g}: frames fit one tile"
-        return f"tiles {self.grid.grid[0]}x{self.grid.grid[1]} at scale {self.scale:g} (+ the whole frame)"
+        """How frames are tiled, for summary lines (`inference.tiles.tiling_summary`)."""
+        return tiling_summary(self.scale, self.grid)
