@@ -40,19 +40,20 @@ def check_expanded_size(root: Any, limit: int, children: Callable[[Any], tuple |
     """
     sizes: dict[int, int] = {}
     on_path: set[int] = set()
-    stack: list[tuple[Any, bool]] = [(root, False)]
+    stack: list[tuple[Any, tuple | list | None]] = [(root, None)]  # (object, its children once expanded)
     while stack:
-        obj, children_done = stack.pop()
+        obj, held = stack.pop()
         key = id(obj)
-        if children_done:
+        if held is not None:
             on_path.discard(key)
-            sizes[key] = 1 + sum(sizes.get(id(child), 1) for child in children(obj))
+            sizes[key] = 1 + sum(sizes.get(id(child), 1) for child in held)
             if sizes[key] > limit:
                 raise InputLimitError(f"the file's objects expand to more than {limit} items when walked "
                                       f"(shared references multiply them)")
         elif key in on_path:
             raise InputLimitError("the file's objects hold a reference cycle")
         elif key not in sizes:
+            held = children(obj)
             on_path.add(key)
-            stack.append((obj, True))
-            stack.extend((child, False) for child in children(obj) if children(child) and id(child) not in sizes)
+            stack.append((obj, held))
+            stack.extend((child, None) for child in held if id(child) not in sizes and children(child))
