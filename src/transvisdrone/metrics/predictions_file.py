@@ -37,7 +37,8 @@ from .evaluate import Metrics, evaluate
 from .frames import FramePredictions, FrameTruth, pair_frames
 from .match import MAX_BOXES_PER_FRAME
 
-__all__ = ["PredictionsFile", "read_predictions_file", "score_predictions_file", "write_predictions_file"]
+__all__ = ["PredictionsFile", "frame_entry", "frame_from_entry", "read_predictions_file", "score_predictions_file",
+           "write_predictions_file"]
 
 FORMAT = "transvisdrone-predictions"
 VERSION = 1
@@ -58,6 +59,20 @@ def _open(path: Path, mode: str) -> IO[str]:
     return open(path, mode, encoding="utf-8")
 
 
+def frame_entry(truth: FrameTruth, pred: FramePredictions) -> dict[str, object]:
+    """One scored frame as its `frames` entry (see the module docstring); `frame_from_entry` reads it back."""
+    entry: dict[str, object] = {"video": truth.video, "frame": truth.frame,
+                                "boxes_xyxy": pred.boxes_xyxy.tolist(), "scores": pred.scores.tolist(),
+                                "classes": pred.classes.tolist()}
+    if pred.track_ids is not None:
+        entry["track_ids"] = pred.track_ids.tolist()
+    entry["gt_boxes_xyxy"] = truth.boxes_xyxy.tolist()
+    entry["gt_classes"] = truth.classes.tolist()
+    if truth.target_ids is not None:
+        entry["gt_target_ids"] = truth.target_ids.tolist()
+    return entry
+
+
 def write_predictions_file(path: str | Path, truths: Sequence[FrameTruth],
                            predictions: Iterable[FramePredictions],
                            fps: Mapping[str, float] | None = None) -> Path:
@@ -72,18 +87,7 @@ def write_predictions_file(path: str | Path, truths: Sequence[FrameTruth],
     Returns:
         The path written.
     """
-    frames = []
-    for truth, pred in pair_frames(truths, predictions):
-        entry: dict[str, object] = {"video": truth.video, "frame": truth.frame,
-                                    "boxes_xyxy": pred.boxes_xyxy.tolist(), "scores": pred.scores.tolist(),
-                                    "classes": pred.classes.tolist()}
-        if pred.track_ids is not None:
-            entry["track_ids"] = pred.track_ids.tolist()
-        entry["gt_boxes_xyxy"] = truth.boxes_xyxy.tolist()
-        entry["gt_classes"] = truth.classes.tolist()
-        if truth.target_ids is not None:
-            entry["gt_target_ids"] = truth.target_ids.tolist()
-        frames.append(entry)
+    frames = [frame_entry(truth, pred) for truth, pred in pair_frames(truths, predictions)]
     document: dict[str, object] = {"format": FORMAT, "version": VERSION}
     if fps:
         document["fps"] = {video: float(rate) for video, rate in fps.items()}
@@ -108,8 +112,12 @@ def _load(path: Path) -> dict:
     return document
 
 
-def _frame(entry: object, where: str) -> tuple[FrameTruth, FramePredictions]:
-    """One `frames` entry as (truth, predictions)."""
+def frame_from_entry(entry: object, where: str) -> tuple[FrameTruth, FramePredictions]:
+    """One `frames` entry as (truth, predictions).
+
+    Raises:
+        DataError: A malformed entry, named by `where`.
+    """
     required = ("video", "frame", "boxes_xyxy", "scores", "classes", "gt_boxes_xyxy", "gt_classes")
     if not isinstance(entry, dict):
         raise DataError(f"{where}: expected an object")
@@ -141,7 +149,7 @@ def read_predictions_file(path: str | Path) -> PredictionsFile:
     document = _load(path)
     truths, predictions = [], []
     for i, entry in enumerate(document["frames"]):
-        truth, pred = _frame(entry, f"{path}: frames[{i}]")
+        truth, pred = frame_from_entry(entry, f"{path}: frames[{i}]")
         truths.append(truth)
         predictions.append(pred)
     fps = document.get("fps", {})
