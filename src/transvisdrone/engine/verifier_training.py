@@ -11,7 +11,7 @@ Crop sets are `.npz` files of plain arrays (`save_crops`, `load_crops`; no pickl
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -68,6 +68,59 @@ def jittered(boxes: np.ndarray, rng: np.random.Generator, copies: int) -> np.nda
     return np.concatenate([centre - size / 2, centre + size / 2], axis=1).astype(np.float32)
 
 
+def harvest_video(detector: Detector, video: Video, index: int, cfg: VerifierConfig, every: int = 15,
+                  copies: int = 2, conf: float = 0.05, img_size: int | None = 640,
+                  classes: tuple[int, ...] | None = None, seed: int = 0,
+                  on_scored: Callable[[int], None] | None = None) -> CropSet:
+    """The crop clips of one video (see `harvest_crops`): its `video` indices all 0, `names` its name alone.
+
+    Args:
+        index: The video's place in its split: with `seed`, it seeds the video's jitter, so a video's crops
+            do not depend on the videos harvested before it (or on the process harvesting it).
+        on_scored: Called with the number of frames just scored (progress).
+    """
+    alone = Detector(detector.model, detector.device)
+    settings = eval_settings(img_size=img_size, conf=conf, classes=classes)
+    rng = np.random.default_rng([seed, index])
+    frames = scored_frames(video, every)
+    parts: dict[str, list[np.ndarray]] = {f.name: [] for f in fields(CropSet) if f.name != "names"}
+    detections, _ = detect_video(alone, video, frames, settings, on_scored)
+    for frame, det in zip(frames, detections, strict=True):
+        truth = video.boxes(frame)[0]
+        iou = pairwise_iou(det.boxes_xyxy, truth).max(1) if len(truth) else np.zeros(len(det.boxes_xyxy))
+        keep = (iou >= POSITIVE_IOU) | (iou < NEGATIVE_IOU)
+        boxes = np.concatenate([det.boxes_xyxy[keep], jittered(truth, rng, copies)])
+        if not len(boxes):
+            continue
+        clip = [at_source_size(video.frame(i), video.frame_size) for i in clip_indices(frame, cfg.num_frames)]
+        parts["crops"].append(crop_windows(clip, boxes, cfg))
+        parts["log_sides"].append(box_log_sides(boxes))
+        parts["labels"].append(np.concatenate([iou[keep] >= POSITIVE_IOU, np.ones(len(truth) * copies, bool)]))
+        parts["scores"].append(np.concatenate([det.scores[keep], np.full(len(truth) * copies, -1.0)])
+                               .astype(np.float32))
+        parts["video"].append(np.zeros(len(boxes), np.int32))
+    video.reader.release()
+    empty = {"crops": np.zeros((0, cfg.num_frames, cfg.size, cfg.size, 3), np.uint8),
+             "log_sides": np.zeros(0, np.float32), "labels": np.zeros(0, bool), "scores": np.zeros(0, np.float32),
+             "video": np.zeros(0, np.int32)}
+    return CropSet(**{k: np.concatenate(p) if p else empty[k] for k, p in parts.items()},
+                   names=np.array([video.name]))
+
+
+def concat_crops(sets: Sequence[CropSet]) -> CropSet:
+    """One crop set of per-video sets (`harvest_video`), in order: `video` indexes the videos of `sets`.
+
+    Raises:
+        DataError: No crop clip in any of them.
+    """
+    if not sum(len(s.labels) for s in sets):
+        raise DataError("no detection and no labelled box on the scored frames: nothing to train a verifier on")
+    arrays = {f.name: np.concatenate([getattr(s, f.name) for s in sets]) for f in fields(CropSet)
+              if f.name not in ("video", "names")}
+    video = np.concatenate([np.full(len(s.labels), v, np.int32) for v, s in enumerate(sets)])
+    return CropSet(**arrays, video=video, names=np.array([str(s.names[0]) for s in sets]))
+
+
 def harvest_crops(detector: Detector, videos: Sequence[Video], cfg: VerifierConfig, every: int = 15,
                   copies: int = 2, conf: float = 0.05, img_size: int | None = 640,
                   classes: tuple[int, ...] | None = None, seed: int = 0, progress: bool = True) -> CropSet:
@@ -82,37 +135,17 @@ def harvest_crops(detector: Detector, videos: Sequence[Video], cfg: VerifierConf
         conf: Keep detections scoring at least this.
         img_size: The detector's input size (None: each video at its own size).
         classes: Keep detections of these classes only (None: all).
-        seed: Of the jitter.
+        seed: Of the jitter (each video's drawn from it and the video's index).
         progress: Show a progress bar over the scored frames.
     """
-    alone = Detector(detector.model, detector.device)
-    settings = eval_settings(img_size=img_size, conf=conf, classes=classes)
-    rng = np.random.default_rng(seed)
-    parts: dict[str, list[np.ndarray]] = {f.name: [] for f in fields(CropSet) if f.name != "names"}
-    plan = [scored_frames(video, every) for video in videos]
-    bar = tqdm(total=sum(len(frames) for frames in plan), unit="frame", disable=not progress)
-    for v, (video, frames) in enumerate(zip(videos, plan, strict=True)):
-        bar.set_description(f"video {v + 1}/{len(videos)} {video.name}")
-        detections, _ = detect_video(alone, video, frames, settings, bar.update)
-        for frame, det in zip(frames, detections, strict=True):
-            truth = video.boxes(frame)[0]
-            iou = pairwise_iou(det.boxes_xyxy, truth).max(1) if len(truth) else np.zeros(len(det.boxes_xyxy))
-            keep = (iou >= POSITIVE_IOU) | (iou < NEGATIVE_IOU)
-            boxes = np.concatenate([det.boxes_xyxy[keep], jittered(truth, rng, copies)])
-            if not len(boxes):
-                continue
-            clip = [at_source_size(video.frame(i), video.frame_size) for i in clip_indices(frame, cfg.num_frames)]
-            parts["crops"].append(crop_windows(clip, boxes, cfg))
-            parts["log_sides"].append(box_log_sides(boxes))
-            parts["labels"].append(np.concatenate([iou[keep] >= POSITIVE_IOU, np.ones(len(truth) * copies, bool)]))
-            parts["scores"].append(np.concatenate([det.scores[keep], np.full(len(truth) * copies, -1.0)])
-                                   .astype(np.float32))
-            parts["video"].append(np.full(len(boxes), v, np.int32))
-        video.reader.release()
-    bar.close()
-    if not parts["crops"]:
-        raise DataError("no detection and no labelled box on the scored frames: nothing to train a verifier on")
-    return CropSet(**{k: np.concatenate(p) for k, p in parts.items()}, names=np.array([v.name for v in videos]))
+    bar = tqdm(total=sum(len(scored_frames(video, every)) for video in videos), unit="frame", disable=not progress)
+    sets = []
+    with bar:
+        for v, video in enumerate(videos):
+            bar.set_description(f"video {v + 1}/{len(videos)} {video.name}")
+            sets.append(harvest_video(detector, video, v, cfg, every, copies, conf, img_size, classes, seed,
+                                      bar.update))
+    return concat_crops(sets)
 
 
 def save_crops(path: str | Path, crops: CropSet) -> None:
