@@ -64,16 +64,20 @@ def _harvest(args: argparse.Namespace) -> None:
     from ..api import Detector
     from ..data.dataset_yaml import load_dataset_spec
     from ..data.sources import load_split
-    from ..engine.verifier_training import harvest_crops, save_crops
+    from ..engine.sharding import process_device
+    from ..engine.shared_runs import harvest_shared
+    from ..engine.verifier_training import save_crops
     from ..models.verifier import VerifierConfig
-    detector = Detector.from_weights(args.weights, args.device, verifier=False)
+    detector = Detector.from_weights(args.weights, process_device(args.device), verifier=False)
     spec = load_dataset_spec(args.data)
     if args.split not in spec.splits:
         raise ConfigError(f"{args.data}: no split {args.split!r}; it has {', '.join(spec.splits) or 'none'}")
     cache = args.cache_dir if args.cache_dir is not None else (default_cache_dir() if args.cache_max_side else None)
     videos = load_split(spec, args.split, cache, cache_max_side=args.cache_max_side)
-    crops = harvest_crops(detector, videos, VerifierConfig(num_frames=args.frames), args.every, args.copies,
-                          args.conf, detector.setup.input_size(args.img), progress=not args.no_progress)
+    crops = harvest_shared(detector, videos, VerifierConfig(num_frames=args.frames), args.every, args.copies,
+                           args.conf, detector.setup.input_size(args.img), args.out, vars(args), not args.no_progress)
+    if crops is None:  # a torchrun process other than rank 0: its videos are done, rank 0 writes the set
+        return
     save_crops(args.out, crops)
     detections = int((crops.scores >= 0).sum())
     print(f"{len(crops.labels)} crop clips ({int(crops.labels.sum())} drone, {int((~crops.labels).sum())} not; "
