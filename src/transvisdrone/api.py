@@ -11,12 +11,12 @@ import numpy as np
 import torch
 
 from .config import ModelConfig
-from .data.clips import clip_indices
-from .data.letterbox import letterbox_params
 from .errors import ConfigError
 from .inference.clip_runner import ClipRunner, InferenceSettings
 from .inference.postprocess import Detections
-from .inference.tiles import check_tile_scale, cut_tiles, merge_tiles, plan_tiles
+from .inference.scale_choice import AUTO, TileScale, choose_tile_scale, tile_option
+from .inference.tiles import plan_tiles
+from .inference.video_scoring import score_video
 from .models import TransVisDrone, build_model
 from .models.verifier import ClipVerifier
 from .weights.format import inference_setup, model_from_weights, save_weights, shipped_weights
@@ -89,15 +89,17 @@ class Detector:
     def predict(self, frames: Sequence[np.ndarray] | np.ndarray, img_size: int | None = None, conf: float = 0.25,
                 iou: float = 0.45, max_detections: int = 300, batch_size: int = 8,
                 classes: Sequence[int | str] | None = None, augment: bool = False,
-                tile_scale: float | None = None) -> list[Detections]:
+                tile_scale: TileScale = AUTO) -> list[Detections]:
         """Detect in consecutive frames of one video; frame f is scored on the causal clip ending at f.
 
-        Each frame's backbone + neck features are computed once and reused by every clip it is in.
+        Each frame's backbone + neck features are computed once (its tiles in one batch) and reused by
+        every clip it is in (`inference.video_scoring`).
 
         Args:
             frames: Consecutive frames, each (H, W, 3) BGR uint8 as OpenCV reads them, or (H, W) grey.
-            img_size: Longer side of the network input, in pixels; None: as the weights were trained
-                (`setup`: their training size, or each frame at its own size for native-resolution weights).
+            img_size: Longer side of the network input, in pixels, every frame whole at it; None: as the
+                weights were trained (`setup`: their training size, or each frame at its own size for
+                native-resolution weights), in tiles at their scale (`tile_scale`).
             conf: Score threshold (of the fused score with a `verifier`); iou: NMS IoU threshold;
                 max_detections: kept per frame.
             batch_size: Frames per backbone batch and clips per temporal batch.
@@ -105,7 +107,9 @@ class Detector:
             augment: Horizontal-flip test-time augmentation (`inference.flip_tta`; twice the compute).
             tile_scale: See frames at this many source pixels per input pixel: a frame larger than the
                 input at that scale is run as overlapping input-sized tiles, each a video of its own,
-                plus the whole frame as without tiling, merged (`inference.tiles`). None: no tiling.
+                plus the whole frame as without tiling, merged (`inference.tiles`). `"auto"` (default):
+                the scale the weights were trained at for the video's kind of camera (grey or colour,
+                `setup.scales`; no tiling for weights that record none, or with `img_size`). None: no tiling.
 
         Returns:
             One `Detections` per frame, boxes in original-frame pixels.
@@ -115,36 +119,17 @@ class Detector:
         if any(f.shape[:2] != frames[0].shape[:2] for f in frames):
             raise ValueError("all frames of one video must have the same size")
         settings = InferenceSettings(self.setup.input_size(img_size), conf, iou, max_detections, batch_size,
-                                     self.cfg.class_indices(classes), augment, tile_scale)
-        tile = None if tile_scale is None else _tile_size(settings.img_size)
-        grid = None if tile is None else plan_tiles(frames[0].shape[:2], tile_scale, tile)
-        coarse = self._predict(frames, settings)
-        if grid is None or not grid.tiled:
-            return coarse
-        tiles = [cut_tiles(frame, grid) for frame in frames]
-        per_tile = [self._predict([cut[k] for cut in tiles], settings) for k in range(len(grid.windows))]
-        return [merge_tiles([dets[i] for dets in per_tile], grid, coarse[i], iou, max_detections)
-                for i in range(len(frames))]
-
-    def _predict(self, frames: Sequence[np.ndarray], settings: InferenceSettings) -> list[Detections]:
-        """`predict` without tiling: every frame at `settings.img_size`, on its causal clip."""
-        img_size, batch_size = settings.img_size, settings.batch_size
+                                     self.cfg.class_indices(classes), augment)
+        scale = choose_tile_scale(tile_option(tile_scale, img_size), self.setup, frames[0])
+        grid = None if scale is None else plan_tiles(frames[0].shape[:2], scale, _tile_size(settings.img_size))
         runner = ClipRunner(self.model, settings, self.verifier)
-        box = letterbox_params(frames[0].shape[:2], img_size, max(self.cfg.strides), square=False)
-        feats = [torch.cat(parts, dim=1) for parts in zip(*(runner.extract(frames[i:i + batch_size], box)
-                                                            for i in range(0, len(frames), batch_size)), strict=True)]
-        t, results = self.cfg.num_frames, []
-        for start in range(0, len(frames), batch_size):
-            clips = [clip_indices(f, t) for f in range(start, min(start + batch_size, len(frames)))]
-            index = torch.tensor(clips, device=self.device)  # B,T
-            images = [[frames[i] for i in clip] for clip in clips] if self.verifier is not None else None
-            results += runner.detect([level[:, index] for level in feats], [box] * len(clips), images)
-        return results
+        return score_video(runner, frames.__getitem__, frames[0].shape[:2], range(len(frames)), self.cfg.num_frames,
+                           grid)[0]
 
     def stream_engine(self, img_size: int | None = None, conf: float = 0.25, iou: float = 0.45,
                       max_detections: int = 300, track: bool = False, cache_layers: bool = False,
                       classes: Sequence[int | str] | None = None, augment: bool = False,
-                      track_low_conf: float | None = None, tile_scale: float | None = None
+                      track_low_conf: float | None = None, tile_scale: TileScale = AUTO
                       ) -> tuple[StreamingDetector | TiledStreamingDetector, ByteTracker | None]:
         """The streaming engine and tracker `stream` runs, built (and its options checked) at once.
 
@@ -165,17 +150,17 @@ class Detector:
                                                 max_detections=max_detections, classes=indices, augment=augment,
                                                 verifier=self.verifier, num_streams=streams, square=False)
 
-        if tile_scale is None:
+        tile_scale = tile_option(tile_scale, img_size)
+        if tile_scale is None or (tile_scale == AUTO and (self.setup.native_resolution or not self.setup.scales)):
             return make(1), tracker
         _tile_size(size)
-        check_tile_scale(tile_scale)
-        return TiledStreamingDetector(make, tile_scale, iou, max_detections), tracker
+        return TiledStreamingDetector(make, tile_scale, iou, max_detections, self.setup), tracker
 
     def stream(self, source: str | int | Path | Iterable[np.ndarray], img_size: int | None = None, conf: float = 0.25,
                iou: float = 0.45, max_detections: int = 300, track: bool = False,
                cache_layers: bool = False, classes: Sequence[int | str] | None = None,
                augment: bool = False, track_low_conf: float | None = None,
-               tile_scale: float | None = None) -> Iterator[FrameResult]:
+               tile_scale: TileScale = AUTO) -> Iterator[FrameResult]:
         """Detect frame by frame as frames arrive, each on its causal clip (`stream.engine.StreamingDetector`).
 
         The options are checked when `stream` is called, before any frame is read.

@@ -63,6 +63,19 @@ def test_a_drone_cut_by_a_seam_is_found_once():
     np.testing.assert_allclose(merged.boxes_xyxy, [drone, [100.0, 20, 400, 200]])
 
 
+def test_the_whole_frame_keeps_what_no_tile_found_and_lends_its_score_to_what_one_did():
+    grid = plan_tiles((256, 600), 1.0, 320, overlap=40)
+    drone = [290.0, 100.0, 306.0, 112.0]
+    left, right = _dets([drone], [0.3]), _dets([[10.0, 100, 26, 112]], [0.2])  # the same drone, low scores
+    coarse = _dets([[286.0, 98, 302, 110], [500.0, 200, 530, 230]], [0.8, 0.6])  # it again, and a 30 px drone
+    merged = merge_tiles([left, right], grid, coarse, iou=0.45, max_detections=300)  # no tile found the second
+    np.testing.assert_allclose(merged.boxes_xyxy, [drone, [500.0, 200, 530, 230]])
+    np.testing.assert_allclose(merged.scores, [0.8, 0.6])  # the tile's box with the whole frame's score
+    other_class = Detections(coarse.boxes_xyxy[:1], coarse.scores[:1], np.ones(1, np.int64))
+    merged = merge_tiles([left, right], grid, other_class, iou=0.45, max_detections=300)
+    assert sorted(merged.classes.tolist()) == [0, 1] and sorted(merged.scores.tolist()) == pytest.approx([0.3, 0.8])
+
+
 def test_scale_and_overlap_are_checked():
     for scale in (0, -1.0, float("nan"), True):
         with pytest.raises(ConfigError, match="tile scale"):
@@ -104,6 +117,7 @@ def test_tiled_streaming_equals_tiled_clip_scoring(confident_model):
 
 def test_evaluation_tiles_frames_as_predict_does_and_val_says_so(confident_model, synth_yaml, tmp_path, capsys):
     from transvisdrone.cli import main
+    from transvisdrone.data.clips import clip_indices
     from transvisdrone.data.dataset_yaml import load_dataset_spec
     from transvisdrone.data.sources import load_split
     from transvisdrone.engine.evaluation import detect_video, eval_settings
@@ -114,7 +128,8 @@ def test_evaluation_tiles_frames_as_predict_does_and_val_says_so(confident_model
     got, processed = detect_video(detector, video, scored, eval_settings(img_size=64, conf=0.25, tile_scale=1.0))
     frames = [video.frame(i) for i in range(12)]
     expected = detector.predict(frames, img_size=64, conf=0.25, tile_scale=1.0)
-    assert processed == 12 and sum(len(d) for d in got) > 0
+    needed = {i for f in scored for i in clip_indices(f, detector.cfg.num_frames, 1)}
+    assert processed == len(needed) < 12 and sum(len(d) for d in got) > 0  # only the scored clips' frames
     for g, i in zip(got, scored, strict=True):
         assert len(g) == len(expected[i])
         np.testing.assert_allclose(np.sort(g.scores), np.sort(expected[i].scores), atol=1e-4)

@@ -20,12 +20,13 @@ from tqdm import tqdm
 
 from ..api import Detector
 from ..data.clips import clip_indices, eval_frames
-from ..data.letterbox import letterbox_params
 from ..data.video import Video
-from ..errors import DataError
+from ..errors import ConfigError, DataError
 from ..inference.clip_runner import ClipRunner, InferenceSettings
 from ..inference.postprocess import Detections
-from ..inference.verify import at_source_size
+from ..inference.scale_choice import AUTO, choose_tile_scale
+from ..inference.tiles import plan_tiles
+from ..inference.video_scoring import score_video
 from ..metrics.frames import FramePredictions, FrameTruth
 
 __all__ = ["EvalResult", "detect_video", "eval_settings", "evaluate_videos", "scored_frames"]
@@ -33,8 +34,9 @@ __all__ = ["EvalResult", "detect_video", "eval_settings", "evaluate_videos", "sc
 
 def eval_settings(**overrides: object) -> InferenceSettings:
     """The settings of an evaluation: `InferenceSettings` with a score threshold of 0.001 and NMS IoU
-    0.6 (YOLOv5's val: the precision-recall curve reaches high recall), updated by `overrides`."""
-    return InferenceSettings(**{"conf": 0.001, "iou": 0.6, **overrides})
+    0.6 (YOLOv5's val: the precision-recall curve reaches high recall) and tiles at the weights' scale
+    (`tile_scale="auto"`), updated by `overrides`."""
+    return InferenceSettings(**{"conf": 0.001, "iou": 0.6, "tile_scale": AUTO, **overrides})
 
 
 @dataclass
@@ -88,71 +90,49 @@ def _read(video: Video, index: int) -> np.ndarray:
 def detect_video(detector: Detector, video: Video, frames: Sequence[int],
                  settings: InferenceSettings | None = None, on_scored: Callable[[int], None] | None = None
                  ) -> tuple[list[Detections], int]:
-    """Detections of `frames` of one video, each on its causal clip, with cached per-frame features.
+    """Detections of `frames` of one video, each on its causal clip, with cached per-frame features
+    (`inference.video_scoring.score_video`), in tiles at `settings.tile_scale` (`"auto"`: the
+    weights' scale for the video's kind of camera, told by the first frame read).
 
     Args:
         detector: The model (eval mode), its device and optional verifier.
         video: The video; frames are read in increasing order, each at most once.
         frames: Scored frames, increasing.
-        settings: Input size, thresholds and batch size (default `eval_settings()`).
+        settings: Input size, thresholds, batch size and tiling (default `eval_settings()`).
         on_scored: Called with the number of frames just scored (progress).
 
     Returns:
         (one `Detections` per scored frame in original-frame pixels, frames run through backbone + neck).
+
+    Raises:
+        ConfigError: Tiles of frames from a shrunk cache (tiles need the frames' own pixels).
     """
     settings = settings or eval_settings()
-    if settings.tile_scale is not None:
-        return _detect_video_tiled(detector, video, frames, settings, on_scored)
+    if not frames:
+        return [], 0
+    first_index = clip_indices(frames[0], detector.cfg.num_frames, 1)[0]
+    first = _read(video, first_index)
+    scale = choose_tile_scale(settings.tile_scale, detector.setup, first)
+    grid = None if scale is None else plan_tiles(video.frame_size, scale, _tile_side(settings, video))
+    if grid is not None and grid.tiled and tuple(video.reader.stored_size) != tuple(video.frame_size):
+        h, w = video.reader.stored_size
+        raise ConfigError(f"video {video.name!r}: tiles at scale {scale:g} need its frames' own pixels, but they are "
+                          f"read from a cache shrunk to {w}x{h}; score without --cache-max-side")
+    kept = {first_index: first}
+
+    def read(index: int) -> np.ndarray:
+        return kept.pop(index) if index in kept else _read(video, index)
+
     runner = ClipRunner(detector.model, settings, detector.verifier)
-    clips = [clip_indices(f, detector.cfg.num_frames, 1) for f in frames]
-    needed = sorted({i for clip in clips for i in clip})
-    box = letterbox_params(video.frame_size, settings.img_size, max(detector.cfg.strides), square=False)
-    store: dict[int, list[torch.Tensor]] = {}  # frame -> per level Tensor[V, C, H, W]
-    images: dict[int, np.ndarray] = {}
-    results: list[Detections] = []
-    ready = 0  # clips[:ready] have every frame's features
-    for start in range(0, len(needed), settings.batch_size):
-        chunk = needed[start:start + settings.batch_size]
-        read = {i: _read(video, i) for i in chunk}
-        if detector.verifier is not None:
-            images.update({i: at_source_size(frame, video.frame_size) for i, frame in read.items()})
-        feats = runner.extract([read[i] for i in chunk], box)  # per level [V, N, C, H, W]
-        for n, i in enumerate(chunk):
-            store[i] = [level[:, n] for level in feats]
-        while ready < len(clips) and clips[ready][-1] <= chunk[-1]:
-            ready += 1
-        final = start + settings.batch_size >= len(needed)
-        while ready - len(results) >= settings.batch_size or (final and ready > len(results)):
-            batch = clips[len(results):min(ready, len(results) + settings.batch_size)]
-            levels = [torch.stack([torch.stack([store[i][level] for i in clip], dim=1) for clip in batch], dim=1)
-                      for level in range(len(feats))]  # per level [V, B, T, C, H, W]
-            clip_images = [[images[i] for i in clip] for clip in batch] if detector.verifier is not None else None
-            results += runner.detect(levels, [box] * len(batch), clip_images)
-            if on_scored is not None:
-                on_scored(len(batch))
-        if len(results) < len(clips):  # drop features no pending clip needs
-            for i in [i for i in store if i < clips[len(results)][0]]:
-                del store[i]
-                images.pop(i, None)
-    return results, len(needed)
+    return score_video(runner, read, tuple(video.frame_size), frames, detector.cfg.num_frames, grid, on_scored)
 
 
-def _detect_video_tiled(detector: Detector, video: Video, frames: Sequence[int], settings: InferenceSettings,
-                        on_scored: Callable[[int], None] | None) -> tuple[list[Detections], int]:
-    """`detect_video` with tiles (`settings.tile_scale`): every frame up to the last scored one streams
-    through `stream.tiled.TiledStreamingDetector`, which equals tiled clip scoring (tested)."""
-    engine, _ = detector.stream_engine(settings.img_size, settings.conf, settings.iou, settings.max_detections,
-                                       classes=settings.classes, augment=settings.augment,
-                                       tile_scale=settings.tile_scale)
-    wanted, results = set(frames), []
-    last = max(frames, default=-1)
-    for index in range(last + 1):
-        detections = engine(_read(video, index))
-        if index in wanted:
-            results.append(detections)
-            if on_scored is not None:
-                on_scored(1)
-    return results, last + 1
+def _tile_side(settings: InferenceSettings, video: Video) -> int:
+    """The side of a tile, the input size (ConfigError without one: weights that run each frame at its own size)."""
+    if settings.img_size is None:
+        raise ConfigError(f"video {video.name!r}: tiles need an input size; these weights run each frame at its "
+                          f"own size (give --img)")
+    return settings.img_size
 
 
 def _frame_pair(video: Video, frame: int, det: Detections) -> tuple[FrameTruth, FramePredictions]:

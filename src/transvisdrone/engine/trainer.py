@@ -20,6 +20,7 @@ from tqdm import tqdm
 
 from ..config import ModelConfig
 from ..errors import TransVisDroneError
+from ..inference.scale_choice import trained_scales
 from ..models import build_model
 from ..weights.format import save_weights
 from ..weights.setup import InferenceSetup
@@ -52,6 +53,7 @@ class Trainer:
         self.cfg, self.device, self.log = cfg, dist.device, dist.is_main
         initial = initial_state(cfg.weights, cfg.model.num_frames) if state is None and cfg.weights else None
         self.train_set, self.val_set = build_datasets(cfg, data_yaml)
+        self.scales = trained_scales(self.train_set.videos, cfg.data.img_size, cfg.data.native_windows)
         if state is None:
             self.model = initial_model(cfg, self.train_set, self.log, initial).to(self.device)
         else:
@@ -275,7 +277,7 @@ class Trainer:
         ap = -1.0 if ap is None or math.isnan(ap) else ap
         if ap > self.best_ap or not self.validating:
             self.best_ap = max(ap, self.best_ap)
-            setup = InferenceSetup(self.cfg.data.img_size, self.cfg.data.native_windows)
+            setup = InferenceSetup(self.cfg.data.img_size, self.cfg.data.native_windows, scales=self.scales)
             metadata = {"epoch": str(epoch + 1), **setup.to_metadata()}
             save_weights(final, self.out / "best.safetensors", metadata=metadata)
         save_checkpoint(self.out / "last.ckpt", self.state(epoch))

@@ -47,8 +47,9 @@ class InferenceSettings:
         classes: Report only these class indices (None: all).
         augment: Horizontal-flip test-time augmentation (`inference.flip_tta`; twice the compute).
         tile_scale: Source pixels per input pixel at which a frame larger than the input runs as
-            tiles plus the whole frame (`inference.tiles`); None: every frame whole. The runner
-            itself scores whole inputs: `Detector.predict` and evaluation cut the tiles.
+            tiles plus the whole frame (`inference.tiles`), `"auto"` for the weights' scale of the
+            video's kind of camera (`inference.scale_choice`); None: every frame whole. The runner
+            itself scores whole inputs: evaluation cuts the tiles (`inference.video_scoring`).
     """
 
     img_size: int | None = 640
@@ -58,7 +59,7 @@ class InferenceSettings:
     batch_size: int = 8
     classes: tuple[int, ...] | None = None
     augment: bool = False
-    tile_scale: float | None = None
+    tile_scale: float | str | None = None
 
 
 def frame_to_tensor(frame: np.ndarray, box: Letterbox) -> torch.Tensor:

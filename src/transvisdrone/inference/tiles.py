@@ -8,8 +8,10 @@ image (each border between two tiles at the middle of their overlap), and keeps 
 whose centre lies in its core: an object at most `overlap` pixels across is wholly inside the tile
 that owns it, so one cut by a seam is found once, by that tile. Larger objects are left to the coarse
 pass, the whole frame at the input size as without tiling: its detections larger than the overlap
-join the tiles' in one class-aware NMS (its smaller ones are the tiles' to find, and at the coarse
-pass's smaller scale their boxes are too loose to be suppressed as duplicates).
+join the tiles' in one class-aware NMS. Its smaller ones are the tiles' to box (at the coarse pass's
+smaller scale their boxes are too loose to be suppressed as duplicates by IoU): one that a tile also
+found lends that detection its score if higher, and one that no tile found (a drone that at the
+tiles' scale is larger than the detector learnt) is kept.
 
 The geometry and merge are written here, not taken from sahi or supervision: the streaming engine
 keeps one feature cache per tile (`stream.tiled`), which needs the tiles fixed per video and
@@ -107,13 +109,17 @@ def plan_tiles(frame_size: tuple[int, int], scale: float, tile: int, overlap: in
     return TileGrid((h, w), float(scale), image, windows, cores, (len(xs), len(ys)), overlap)
 
 
-def tiling_summary(scale: float, grid: TileGrid | None = None) -> str:
+def tiling_summary(scale: float | str, grid: TileGrid | None = None) -> str:
     """How frames are tiled, for summary lines: `tiles 3x2 at scale 2 (+ the whole frame)`; without a
-    grid (several videos, each its own) `tiles at scale 2 (+ the whole frame)`."""
+    grid (several videos, each its own) `tiles at scale 2 (+ the whole frame)`; `scale` a string
+    (`"auto"`, before the first frame or over several videos) says so."""
+    if isinstance(scale, str):
+        return "tiling at each camera's trained scale (a larger frame: tiles + the whole frame)"
+    at = f"scale {scale:g}"
     if grid is not None and not grid.tiled:
-        return f"tiling at scale {scale:g}: frames fit one tile"
+        return f"tiling at {at}: frames fit one tile"
     tiles = "tiles" if grid is None else f"tiles {grid.grid[0]}x{grid.grid[1]}"
-    return f"{tiles} at scale {scale:g} (+ the whole frame)"
+    return f"{tiles} at {at} (+ the whole frame)"
 
 
 def cut_tiles(frame: np.ndarray, grid: TileGrid) -> list[np.ndarray]:
@@ -130,9 +136,12 @@ def merge_tiles(per_tile: Sequence[Detections], grid: TileGrid, coarse: Detectio
                 max_detections: int) -> Detections:
     """One frame's detections from its tiles' (tile pixels) and the coarse pass's (frame pixels).
 
-    Each tile keeps the detections centred in its core; they are moved into the frame and joined by
-    the coarse pass's larger than the overlap, then one class-aware NMS at `iou` and the
-    `max_detections` best remain.
+    Each tile keeps the detections centred in its core, moved into the frame. The coarse pass's
+    detections larger than the overlap join them; a smaller one is the tiles' to box: where a tile's
+    detection of its class is the same object (the centre of either inside the other) the tile's box
+    stays with the higher of the two scores, and where no tile found it (a drone larger at this scale
+    than the detector learnt, which the whole frame shows smaller) it is kept as it is. Then one
+    class-aware NMS at `iou` and the `max_detections` best remain.
     """
     boxes, scores, classes = [], [], []
     for dets, (x0, y0, _, _), (cx0, cy0, cx1, cy1) in zip(per_tile, grid.windows, grid.cores, strict=True):
@@ -142,16 +151,39 @@ def merge_tiles(per_tile: Sequence[Detections], grid: TileGrid, coarse: Detectio
         boxes.append(placed[own] * grid.scale)
         scores.append(dets.scores[own])
         classes.append(dets.classes[own])
-    if coarse is not None:
-        sides = coarse.boxes_xyxy.reshape(-1, 4) @ np.array([[-1, 0], [0, -1], [1, 0], [0, 1]], np.float32)
-        large = sides.max(1, initial=0) / grid.scale > grid.overlap
-        boxes.append(coarse.boxes_xyxy.reshape(-1, 4)[large])
-        scores.append(coarse.scores[large])
-        classes.append(coarse.classes[large])
-    h, w = grid.frame_size
-    all_boxes = np.clip(np.concatenate(boxes).astype(np.float32), 0, [w, h, w, h]).astype(np.float32)
+    all_boxes = np.concatenate(boxes).astype(np.float32)
     all_scores = np.concatenate(scores).astype(np.float32)
     all_classes = np.concatenate(classes).astype(np.int64)
-    keep = batched_nms(torch.from_numpy(all_boxes), torch.from_numpy(all_scores), torch.from_numpy(all_classes),
-                       iou)[:max_detections].numpy()
-    return Detections(all_boxes[keep], all_scores[keep], all_classes[keep])
+    if coarse is not None:
+        coarse_boxes = coarse.boxes_xyxy.reshape(-1, 4).astype(np.float32)
+        large = (coarse_boxes[:, 2:] - coarse_boxes[:, :2]).max(1, initial=0) / grid.scale > grid.overlap
+        kept = _absorb_small(all_boxes, all_scores, all_classes, coarse_boxes[~large], coarse.scores[~large],
+                             coarse.classes[~large])
+        all_boxes = np.concatenate([all_boxes, coarse_boxes[large], coarse_boxes[~large][kept]])
+        all_scores = np.concatenate([all_scores, coarse.scores[large], coarse.scores[~large][kept]]).astype(np.float32)
+        all_classes = np.concatenate([all_classes, coarse.classes[large], coarse.classes[~large][kept]])
+    h, w = grid.frame_size
+    all_boxes = np.clip(all_boxes, 0, [w, h, w, h]).astype(np.float32)
+    keep = batched_nms(torch.from_numpy(all_boxes), torch.from_numpy(all_scores),
+                       torch.from_numpy(all_classes.astype(np.int64)), iou)[:max_detections].numpy()
+    return Detections(all_boxes[keep], all_scores[keep], all_classes[keep].astype(np.int64))
+
+
+def _absorb_small(boxes: np.ndarray, scores: np.ndarray, classes: np.ndarray, small: np.ndarray,
+                  small_scores: np.ndarray, small_classes: np.ndarray) -> np.ndarray:
+    """Match the coarse pass's small detections (Array[m, 4] xyxy) to the tiles' (Array[n, 4]) of their class
+    whose centre lies inside them or inside which theirs lies; a matched tile detection takes the higher
+    score (`scores` updated in place). Returns Array[m] bool: the small detections no tile found."""
+    if len(small) == 0 or len(boxes) == 0:
+        return np.ones(len(small), bool)
+    centres, small_centres = (boxes[:, :2] + boxes[:, 2:]) / 2, (small[:, :2] + small[:, 2:]) / 2
+
+    def inside(points: np.ndarray, rects: np.ndarray) -> np.ndarray:  # [P, 2], [R, 4] -> [R, P]
+        return ((points[None, :, 0] >= rects[:, None, 0]) & (points[None, :, 0] <= rects[:, None, 2])
+                & (points[None, :, 1] >= rects[:, None, 1]) & (points[None, :, 1] <= rects[:, None, 3]))
+
+    same = (inside(centres, small) | inside(small_centres, boxes).T) & (small_classes[:, None] == classes[None])
+    for j in np.flatnonzero(same.any(1)):
+        best = np.flatnonzero(same[j])[np.argmax(scores[same[j]])]
+        scores[best] = max(scores[best], small_scores[j])
+    return ~same.any(1)

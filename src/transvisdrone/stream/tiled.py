@@ -1,6 +1,7 @@
 """Tiled streaming: every tile of a frame a stream of its own, so each keeps its causal clip of features.
 
-The tiles (`inference.tiles`) are fixed by the first frame's size. They run as the streams of one
+The tiles (`inference.tiles`) are fixed by the first frame: its size, and with the scale `"auto"` its kind
+of camera (`inference.scale_choice`). They run as the streams of one
 `StreamingDetector`, batched in one backbone + neck call per frame, each with its own feature
 cache (the temporal blocks see the same tile over T frames, and each tile of each frame is
 extracted once); the whole frame runs as a second, single-stream engine (the coarse pass), and
@@ -15,7 +16,9 @@ from collections.abc import Callable
 import numpy as np
 
 from ..inference.postprocess import Detections
+from ..inference.scale_choice import TileScale, choose_tile_scale
 from ..inference.tiles import TileGrid, cut_tiles, merge_tiles, plan_tiles, tiling_summary
+from ..weights.setup import InferenceSetup
 from .engine import StreamingDetector
 
 #: Builds an engine of `num_streams` streams at the whole frame's letterbox (`square=False`).
@@ -27,22 +30,30 @@ class TiledStreamingDetector:
 
     Args:
         make_engine: Builds the engines: `make_engine(1)` for the coarse pass, `make_engine(n)` for n tiles.
-        scale: Source pixels per input pixel.
+        scale: Source pixels per input pixel, or `"auto"`: `setup`'s for the video's kind of camera.
         iou, max_detections: Of the merge (as the engines').
+        setup: The weights' inference setup (for `"auto"`).
     """
 
-    def __init__(self, make_engine: EngineFactory, scale: float, iou: float, max_detections: int) -> None:
+    def __init__(self, make_engine: EngineFactory, scale: TileScale, iou: float, max_detections: int,
+                 setup: InferenceSetup | None = None) -> None:
         self.make_engine, self.scale, self.iou, self.max_detections = make_engine, scale, iou, max_detections
+        self.setup = setup or InferenceSetup()
         self.coarse = make_engine(1)
         self.img_size = self.coarse.img_size
+        self.video_scale: float | None = None
         self.grid: TileGrid | None = None
         self.tiles: StreamingDetector | None = None
+        self.started = False
 
     def __call__(self, frame: np.ndarray) -> Detections:
         """The next frame (BGR (H, W, 3) or grey (H, W) uint8) -> its `Detections`, original pixels."""
-        if self.grid is None:
-            self.grid = plan_tiles(frame.shape[:2], self.scale, self.img_size)
-            self.tiles = self.make_engine(len(self.grid.windows)) if self.grid.tiled else None
+        if not self.started:
+            self.started = True
+            self.video_scale = choose_tile_scale(self.scale, self.setup, frame)
+            if self.video_scale is not None:
+                self.grid = plan_tiles(frame.shape[:2], self.video_scale, self.img_size)
+                self.tiles = self.make_engine(len(self.grid.windows)) if self.grid.tiled else None
         coarse = self.coarse(frame)
         if self.tiles is None:
             return coarse
@@ -52,13 +63,15 @@ class TiledStreamingDetector:
     def reset(self) -> None:
         """Forget the video: the next frame starts new clips (and may have another size)."""
         self.coarse.reset()
-        self.grid, self.tiles = None, None
+        self.video_scale, self.grid, self.tiles, self.started = None, None, None, False
 
     def input_size(self, stream: int = 0) -> tuple[int, int] | None:
         """(height, width) of the coarse pass's network input, None before the first frame."""
         return self.coarse.input_size(stream)
 
     @property
-    def tiling(self) -> str:
-        """How frames are tiled, for summary lines (`inference.tiles.tiling_summary`)."""
-        return tiling_summary(self.scale, self.grid)
+    def tiling(self) -> str | None:
+        """How frames are tiled, for summary lines (`inference.tiles.tiling_summary`); None when frames run whole."""
+        if self.started and self.video_scale is None:
+            return None
+        return tiling_summary(self.scale if self.video_scale is None else self.video_scale, self.grid)
