@@ -160,7 +160,8 @@ def test_a_run_on_native_windows_says_so_in_its_weights(synth_yaml, tmp_path):
     from transvisdrone.weights.setup import InferenceSetup
 
     best = train(synth_yaml, tmp_path / "native", data={**TINY["data"], "native_windows": True})
-    assert inference_setup(best) == InferenceSetup(64, native_resolution=True) and inference_setup(best).input_size() \
-        is None
+    # the synthetic videos are colour 128x96: seen at their own scale in windows, halved at 64 px
+    assert inference_setup(best) == InferenceSetup(64, native_resolution=True, scales={"colour": 1.0})
+    assert inference_setup(best).input_size() is None
     plain = train(synth_yaml, tmp_path / "plain")
-    assert inference_setup(plain) == InferenceSetup(64) and inference_setup(plain).input_size() == 64
+    assert inference_setup(plain) == InferenceSetup(64, scales={"colour": 2.0}) and inference_setup(plain).input_size() == 64
