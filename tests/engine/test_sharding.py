@@ -140,8 +140,9 @@ def test_a_rerun_after_a_lost_process_redoes_only_the_unfinished_videos(data: Pa
     assert main(_val_args(data, weights, tmp_path / "shared")) == 0
     assert done == ["synth_000", "synth_001", "synth_002"]  # video 0 once, before the loss
     assert not (tmp_path / "shared" / ".parts").exists()
-    assert (tmp_path / "shared" / "predictions.json").read_bytes() == (tmp_path / "single" / "predictions.json").read_bytes()
-    assert _metrics(tmp_path / "shared") == _metrics(tmp_path / "single")
+    shared, single = tmp_path / "shared", tmp_path / "single"
+    assert (shared / "predictions.json").read_bytes() == (single / "predictions.json").read_bytes()
+    assert _metrics(shared) == _metrics(single)
 
 
 def test_val_and_harvest_over_two_processes_equal_one(data: Path, weights: Path, tmp_path: Path,
@@ -165,8 +166,8 @@ def test_val_and_harvest_over_two_processes_equal_one(data: Path, weights: Path,
     assert not (tmp_path / ".two.npz.parts").exists()
 
 
-def test_detect_writes_one_output_per_video_of_a_glob_over_two_processes_as_one(data: Path, weights: Path,
-                                                                               tmp_path: Path, one_thread: None) -> None:
+def test_detect_writes_one_output_per_video_of_a_glob_over_two_processes_as_one(
+        data: Path, weights: Path, tmp_path: Path, one_thread: None) -> None:
     argv = ["detect", str(data.parent / "synth_00[0-2].mp4"), "--weights", str(weights), "--img", "128",
             "--conf", "0.05", "--track", "--no-progress", "--threads", "1", "--out"]
     assert main([*argv, str(tmp_path / "one")]) == 0
