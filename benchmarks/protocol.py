@@ -18,6 +18,15 @@ recall by box size.
     python benchmarks/protocol.py score shipped runs/protocol/shipped-val/predictions.json --split val \\
         --budget "181 min, 2 cores (5 stages + verifier)"
     python benchmarks/protocol.py table --split val
+
+The high-resolution copies (`tools/make_high_resolution.py --data configs/svanstrom-3way.yaml --split val
+--out runs/high-resolution/val`: each camera's videos side by side, 1920x1024, lossless) are scored with
+the defaults, so tiles at the weights' scale, and their rows hold COCO AP50 and recall / precision at
+conf 0.25, all and per camera, with frames/s:
+
+    transvisdrone val --data runs/high-resolution/val/data.yaml --split val --every 4 --out runs/protocol/hr-val
+    python benchmarks/protocol.py score shipped runs/protocol/hr-val/predictions.json --split high-resolution-val \
+        --mosaics runs/high-resolution/val/mosaics.json --timing runs/protocol/hr-val/metrics.json
 """
 
 from __future__ import annotations
@@ -43,7 +52,9 @@ from transvisdrone.metrics.predictions_file import read_predictions_file  # noqa
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "configs" / "svanstrom-3way.yaml"
 RESULTS = ROOT / "benchmarks" / "protocol"
-SPLITS = ("val", "test", "camera-shift-val", "camera-shift-test")
+SPLITS = ("val", "test", "camera-shift-val", "camera-shift-test", "high-resolution-val", "high-resolution-test")
+#: The default threshold users run at: recall and precision are reported there beside AP.
+DEFAULT_CONF = 0.25
 
 
 def file_sha256(path: Path) -> str:
@@ -56,13 +67,47 @@ def file_sha256(path: Path) -> str:
 
 def check_split(predictions: list, split: str) -> None:
     """Refuse a predictions file whose videos are not all of `split` of the three-way YAML (a camera-shift
-    split has the same video names as the split it was built from)."""
+    split has the same video names as the split it was built from; a high-resolution one is checked by
+    `check_mosaics`)."""
     base = split.removeprefix("camera-shift-")
     names = {Path(v).with_suffix("").as_posix() for v in yaml.safe_load(DATA.read_text())[base]}
     stray = sorted({p.video for p in predictions} - names)
     if stray:
         raise SystemExit(f"predictions hold {len(stray)} video(s) outside split {base!r} of {DATA.name}, "
                          f"e.g. {stray[0]!r}")
+
+
+def check_mosaics(predictions: list, split: str, mosaics: dict) -> dict[str, str]:
+    """Refuse a high-resolution copy that was not built from `split` of the three-way YAML, or predictions
+    of other videos than its mosaics; returns each mosaic's camera (`ir` or `visible`, all its tiles')."""
+    base = split.removeprefix("high-resolution-")
+    names = {Path(v).with_suffix("").as_posix() for v in yaml.safe_load(DATA.read_text())[base]}
+    if mosaics.get("split") != base or any(t not in names for m in mosaics["mosaics"].values() for t in m["tiles"]):
+        raise SystemExit(f"the mosaics were not built from split {base!r} of {DATA.name} (make_high_resolution.py "
+                         f"--data {DATA.relative_to(ROOT)} --split {base})")
+    stray = sorted({p.video for p in predictions} - set(mosaics["mosaics"]))
+    if stray:
+        raise SystemExit(f"predictions hold {len(stray)} video(s) that are not mosaics of the copy, e.g. {stray[0]!r}")
+    return {name: camera(m["tiles"][0]) for name, m in mosaics["mosaics"].items()}
+
+
+def at_default_threshold(truths: list, predictions: list) -> dict[str, float | None]:
+    """COCO AP50, and recall and precision at `DEFAULT_CONF` (IoU 0.5), of scored frames."""
+    metrics = evaluate(truths, predictions)
+    above = metrics.curves.confidence >= DEFAULT_CONF
+    return {"ap50_coco": metrics.ap50_coco,
+            "recall_at_default": float(metrics.curves.recall[above][-1]) if above.any() else 0.0,
+            "precision_at_default": float(metrics.curves.precision[above][-1]) if above.any() else None,
+            "targets": metrics.targets, "scored_frames": metrics.frames}
+
+
+def high_resolution_row(truths: list, predictions: list, cameras: dict[str, str]) -> dict[str, object]:
+    """A high-resolution copy's row: `at_default_threshold` of all mosaics and of each camera's (a mosaic
+    mixes drone and confuser videos, so false alarms are read off the precision)."""
+    by_camera = {c: at_default_threshold([t for t in truths if cameras[t.video] == c],
+                                         [p for p in predictions if cameras[p.video] == c])
+                 for c in sorted(set(cameras[t.video] for t in truths))}
+    return {**at_default_threshold(truths, predictions), "by_camera": by_camera}
 
 
 def log_test_look(results: Path, name: str, split: str, sha: str) -> int:
@@ -107,7 +152,13 @@ def score_command(args: argparse.Namespace) -> None:
     """`score`: one row from a predictions file."""
     path = Path(args.predictions)
     contents = read_predictions_file(path)
-    check_split(contents.predictions, args.split)
+    high_resolution = args.split.startswith("high-resolution-")
+    if high_resolution and args.mosaics is None:
+        raise SystemExit(f"--split {args.split} needs --mosaics: the copy's mosaics.json")
+    cameras = check_mosaics(contents.predictions, args.split, json.loads(args.mosaics.read_text())) \
+        if high_resolution else None
+    if not high_resolution:
+        check_split(contents.predictions, args.split)
     keep = [i for i, t in enumerate(contents.truths) if t.frame % args.every == 0]
     if not keep:
         raise SystemExit(f"{path}: no scored frame is a multiple of --every {args.every}")
@@ -115,7 +166,11 @@ def score_command(args: argparse.Namespace) -> None:
     row = {"row": args.name, "split": args.split, "budget": args.budget, "notes": args.notes,
            "predictions": str(path), "predictions_sha256": file_sha256(path),
            "every": math.gcd(*(t.frame for t in truths)) or args.every,  # the spacing of the scored frames
-           **score(truths, predictions)}
+           **(high_resolution_row(truths, predictions, cameras) if cameras else score(truths, predictions))}
+    if args.timing is not None:
+        timing = json.loads(args.timing.read_text())
+        row["scored_per_second"], row["frames_per_second"] = timing.get("fps"), timing.get("fps_processed")
+        row["ran"] = timing.get("ran")
     if args.shift is not None:
         row["ap50_by_shift"] = ap50_by_shift(truths, predictions, json.loads(args.shift.read_text()))
     out = args.results / args.split / f"{args.name}.json"
@@ -124,7 +179,7 @@ def score_command(args: argparse.Namespace) -> None:
     if args.split.endswith("test"):
         looks = log_test_look(args.results, args.name, args.split, row["predictions_sha256"])
         print(f"{args.split} has now been scored {looks} time(s) ({args.results / 'test_looks.csv'})")
-    print(format_table({args.name: row}))
+    print(format_high_resolution({args.name: row}) if cameras else format_table({args.name: row}))
     if args.shift is not None:
         print("AP50 (11-pt) by shift: " + ", ".join(f"{g} {_fmt(v)}" for g, v in row["ap50_by_shift"].items()))
     print(f"row: {out}")
@@ -150,6 +205,24 @@ def format_table(rows: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
+def format_high_resolution(rows: dict[str, dict]) -> str:
+    """Markdown table of rows of a high-resolution copy: COCO AP50 and recall / precision at the default
+    threshold, all and per camera, with frames/s through backbone + neck."""
+    cams = sorted({c for r in rows.values() for c in r["by_camera"]})
+    head = ("| detector | COCO AP50 | R / P @" f"{DEFAULT_CONF}" " | " + " | ".join(
+        f"{c} COCO AP50 | {c} R / P @{DEFAULT_CONF}" for c in cams) + " | frames/s | frames | boxes |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for name, r in rows.items():
+        cells = [name, _fmt(r["ap50_coco"]), f"{_fmt(r['recall_at_default'])} / {_fmt(r['precision_at_default'])}"]
+        for c in cams:
+            m = r["by_camera"].get(c, {})
+            cells += [_fmt(m.get("ap50_coco")),
+                      f"{_fmt(m.get('recall_at_default'))} / {_fmt(m.get('precision_at_default'))}"]
+        cells += [_fmt(r.get("frames_per_second"), 2), r["scored_frames"], r["targets"]]
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+    return "\n".join(lines)
+
+
 def table_command(args: argparse.Namespace) -> None:
     """`table`: every row of a split, in `--order` first."""
     folder = args.results / args.split
@@ -157,7 +230,8 @@ def table_command(args: argparse.Namespace) -> None:
     if not rows:
         raise SystemExit(f"no rows under {folder}")
     ordered = [n for n in args.order if n in rows] + [n for n in rows if n not in args.order]
-    print(format_table({n: rows[n] for n in ordered}))
+    table = format_high_resolution if args.split.startswith("high-resolution-") else format_table
+    print(table({n: rows[n] for n in ordered}))
     if args.split.endswith("test"):
         print(f"\n{args.split} scored {test_looks(args.results, args.split)} time(s) in all "
               f"({args.results / 'test_looks.csv'}).")
@@ -178,6 +252,9 @@ def main(argv: list[str] | None = None) -> None:
                         "exact, each prediction sees only its own clip)")
     s.add_argument("--shift", type=Path, help="shift.json of a camera-shift copy: adds AP50 of its thermal "
                    "videos kept at their polarity, the inverted ones and the visible ones")
+    s.add_argument("--mosaics", type=Path, help="mosaics.json of a high-resolution copy "
+                   "(tools/make_high_resolution.py; needed for the high-resolution splits)")
+    s.add_argument("--timing", type=Path, help="metrics.json of the `transvisdrone val` run: adds its frames/s")
     s.add_argument("--results", type=Path, default=RESULTS, help="rows folder (default benchmarks/protocol)")
     s.set_defaults(func=score_command)
     t = sub.add_parser("table", help="the Markdown table of a split's rows")

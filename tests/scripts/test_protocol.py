@@ -86,3 +86,30 @@ def test_every_k_keeps_the_multiples_and_shift_groups_the_thermal_polarity(proto
                                  [FramePredictions(drone, 5, box, np.array([0.8]), one)], {drone: 30.0})
     with pytest.raises(SystemExit, match="no scored frame is a multiple of --every 2"):
         protocol.main(["score", "mine", str(odd), "--split", "val", "--every", "2", "--results", str(tmp_path)])
+
+
+def test_a_high_resolution_row_scores_each_camera_at_the_default_threshold(protocol, tmp_path: Path,
+                                                                          capsys: pytest.CaptureFixture[str]) -> None:
+    names = [Path(v).with_suffix("").as_posix() for v in yaml.safe_load(DATA.read_text())["val"]]
+    ir, visible = [n for n in names if n.startswith("ir/")][:2], [n for n in names if n.startswith("visible/")][:2]
+    mosaics = {"split": "val", "mosaics": {"mosaic-a": {"tiles": ir}, "mosaic-b": {"tiles": visible}}}
+    (tmp_path / "mosaics.json").write_text(json.dumps(mosaics))
+    box, one = np.array([[10.0, 10.0, 30.0, 30.0]], dtype=np.float32), np.zeros(1, dtype=np.int64)
+    truths = [FrameTruth(m, f, box, one) for m in ("mosaic-a", "mosaic-b") for f in (0, 4)]
+    found = [FramePredictions("mosaic-a", f, box, np.array([0.8]), one) for f in (0, 4)]  # thermal: both found
+    low = [FramePredictions("mosaic-b", f, box, np.array([0.1]), one) for f in (0, 4)]  # visible: below 0.25
+    path = write_predictions_file(tmp_path / "p.json", truths, found + low, {})
+    (tmp_path / "metrics.json").write_text(json.dumps({"fps": 1.5, "fps_processed": 2.0, "ran": "backend torch"}))
+    argv = ["score", "mine", str(path), "--split", "high-resolution-val", "--results", str(tmp_path)]
+    with pytest.raises(SystemExit, match="needs --mosaics"):
+        protocol.main(argv)
+    protocol.main([*argv, "--mosaics", str(tmp_path / "mosaics.json"), "--timing", str(tmp_path / "metrics.json")])
+    row = json.loads((tmp_path / "high-resolution-val" / "mine.json").read_text())
+    assert row["by_camera"]["ir"]["recall_at_default"] == pytest.approx(1.0)
+    assert row["by_camera"]["visible"]["recall_at_default"] == 0.0 and row["by_camera"]["visible"]["ap50_coco"] > 0.9
+    assert row["recall_at_default"] == pytest.approx(0.5) and row["frames_per_second"] == 2.0
+    assert "| mine |" in capsys.readouterr().out
+    mosaics["split"] = "test"
+    (tmp_path / "mosaics.json").write_text(json.dumps(mosaics))
+    with pytest.raises(SystemExit, match="not built from split 'val'"):
+        protocol.main([*argv, "--mosaics", str(tmp_path / "mosaics.json")])
