@@ -5,8 +5,11 @@ Tolerance: detections are matched one to one by class; a matched pair's fused sc
 `SCORE_TOL` and its boxes by at most `BOX_TOL` source pixels. A detection within `SCORE_TOL` of the threshold
 may be missing from the other run (a difference of 1e-5 in the raw outputs can move it across).
 
-To add a backend (an OpenVINO one, say), add an entry to `EXPORTS`: its `detect --backend` name and a function
-writing its export of the shipped weights for frames of a given size.
+OpenVINO runs the same ONNX export as onnxruntime, compiled with f32 inference precision, and holds the same
+tolerance: its raw outputs differ from PyTorch's by about 1e-6, as onnxruntime's do.
+
+To add a backend, add an entry to `EXPORTS`: its `detect --backend` name and a function writing its export of
+the shipped weights for frames of a given size.
 """
 
 import json
@@ -32,7 +35,12 @@ def _onnx_export(out: Path, frame_size: str) -> Path:
     return out
 
 
-EXPORTS: dict[str, Callable[[Path, str], Path]] = {"onnxruntime": _onnx_export}
+def _openvino_export(out: Path, frame_size: str) -> Path:
+    pytest.importorskip("openvino")
+    return _onnx_export(out, frame_size)
+
+
+EXPORTS: dict[str, Callable[[Path, str], Path]] = {"onnxruntime": _onnx_export, "openvino": _openvino_export}
 
 
 @pytest.fixture(scope="module")
@@ -100,7 +108,8 @@ def test_backend_refuses_frames_its_export_was_not_made_for_before_writing(expor
     err = capsys.readouterr().err
     assert "320x320 frames run at a 320x320 input" in err and "export with --frame-size 320x320" in err
     assert not (tmp_path / "o").exists()
-    assert main(["detect", str(clip), "--backend", name, "--weights", str(folder), "--cache-layers"]) == 2
-    assert "--cache-layers runs on --backend torch only" in capsys.readouterr().err
+    for flag in (["--cache-layers"], ["--augment"], ["--tile-scale", "1"]):
+        assert main(["detect", str(clip), "--backend", name, "--weights", str(folder), *flag]) == 2
+        assert f"{flag[0]} runs on --backend torch only" in capsys.readouterr().err
     assert main(["detect", str(clip), "--backend", name, "--weights", str(folder), "--img", "640"]) == 2
     assert "this export runs at 320 px; --img 640 needs an export at that size" in capsys.readouterr().err

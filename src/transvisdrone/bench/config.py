@@ -6,7 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 MODES = ("yolov5", "naive_sliding", "naive_sliding_kernels", "streaming", "streaming_uncached", "streaming_causal",
-         "streaming_causal_cached", "non_overlapping", "non_overlapping_kernels", "onnxruntime")
+         "streaming_causal_cached", "non_overlapping", "non_overlapping_kernels", "onnxruntime",
+         "openvino")
 
 
 @dataclass
@@ -26,5 +27,5 @@ class BenchConfig:
     modes: tuple[str, ...] = MODES
     seed: int = 0
     width_multiple: float | None = None  # overrides the scale's width (small test models)
-    threads: int | None = None  # CPU threads for PyTorch and onnxruntime; None keeps PyTorch's default
+    threads: int | None = None  # CPU threads for PyTorch, onnxruntime and OpenVINO; None keeps PyTorch's default
     weights: str | None = None  # time this weights file (its scale and T replace `scale`, `num_frames`)

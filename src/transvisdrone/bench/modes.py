@@ -17,6 +17,7 @@ causal modes and `streaming_tdim<D>` are other architectures, timed as fresh mod
   attention (`models.newest_frame.all_frames_block`) in place of the model's, so that the ratios to
   streaming show what caching saves apart from the faster kernels.
 - `onnxruntime`: the engine on the exported frame and temporal parts.
+- `openvino`: the same export run by OpenVINO (CPU).
 - `streaming_tdim<D>`: the engine on a model whose temporal blocks run at width D.
 """
 
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -180,6 +182,7 @@ def build_modes(cfg: BenchConfig, workdir: str) -> tuple[list[Mode], dict[str, s
         "non_overlapping_kernels": lambda: _clip_mode("non_overlapping_kernels", model, cfg, False,
                                                       AllFrames(kernels=True)),
         "onnxruntime": lambda: _onnx_mode(model, cfg, workdir, kw),
+        "openvino": lambda: _openvino_mode(model, cfg, workdir, kw),
     }
     modes, skipped = [], {}
     for name in cfg.modes:
@@ -193,20 +196,48 @@ def build_modes(cfg: BenchConfig, workdir: str) -> tuple[list[Mode], dict[str, s
     return modes, skipped
 
 
+def _export(model: TransVisDrone, cfg: BenchConfig, workdir: str) -> Path:
+    """The ONNX export of `model` in `workdir`, written by the first mode that runs one; `ModeUnavailable`
+    without the export extra (the export checks its graphs with onnxruntime)."""
+    try:
+        import onnx  # noqa: F401  (the export writes the graphs with it)
+        import onnxruntime  # noqa: F401
+    except ImportError as err:
+        raise ModeUnavailable(f"{err.name} is not installed (pip install 'transvisdrone[export]')") from None
+    from ..export.onnx import export_onnx
+
+    manifest = Path(workdir) / "model.onnx.json"
+    if manifest.is_file():
+        return manifest
+    return export_onnx(model, workdir, img_size=cfg.img_size, half=cfg.half, dynamic_batch=cfg.batch > 1)
+
+
 def _onnx_mode(model: TransVisDrone, cfg: BenchConfig, workdir: str, kw: dict) -> Mode:
     """The onnxruntime mode; `ModeUnavailable` without the export extra or a provider for the device."""
     try:
-        import onnx  # noqa: F401  (the export writes the graphs with it)
         import onnxruntime as ort
-    except ImportError as err:
-        raise ModeUnavailable(f"{err.name} is not installed (pip install 'transvisdrone[export]')") from None
-
-    from ..export.onnx import export_onnx
+    except ImportError:
+        raise ModeUnavailable("onnxruntime is not installed (pip install 'transvisdrone[export]')") from None
     from ..export.onnx_backend import OnnxStreamBackend
 
     if cfg.device.startswith("cuda") and "CUDAExecutionProvider" not in ort.get_available_providers():
         raise ModeUnavailable(f"onnxruntime has no CUDA provider for {cfg.device} (pip install onnxruntime-gpu)")
 
-    manifest = export_onnx(model, workdir, img_size=cfg.img_size, half=cfg.half, dynamic_batch=cfg.batch > 1)
+    manifest = _export(model, cfg, workdir)
     engine = StreamingDetector(OnnxStreamBackend(manifest, cfg.device, threads=torch.get_num_threads()), **kw)
     return _engine_mode("onnxruntime", engine, cfg.batch)
+
+
+def _openvino_mode(model: TransVisDrone, cfg: BenchConfig, workdir: str, kw: dict) -> Mode:
+    """The OpenVINO mode (CPU); `ModeUnavailable` without the openvino extra or on another device."""
+    if cfg.device != "cpu":
+        raise ModeUnavailable(f"OpenVINO runs on the CPU here, not {cfg.device}")
+    try:
+        import openvino  # noqa: F401
+    except ImportError:
+        raise ModeUnavailable("openvino is not installed (pip install 'transvisdrone[openvino]')") from None
+    from ..export.openvino_backend import OpenVinoStreamBackend
+
+    engine = StreamingDetector(OpenVinoStreamBackend(_export(model, cfg, workdir), threads=torch.get_num_threads()),
+                               **kw)
+    return _engine_mode("openvino", engine, cfg.batch)

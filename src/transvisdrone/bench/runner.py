@@ -137,6 +137,7 @@ def _ratios(modes: dict[str, dict]) -> dict[str, float]:
              "streaming_causal_cached/non_overlapping_kernels": ("streaming_causal_cached", "non_overlapping_kernels"),
              "streaming_causal/non_overlapping_kernels": ("streaming_causal", "non_overlapping_kernels"),
              "onnxruntime/streaming": ("onnxruntime", "streaming"),
+             "openvino/streaming": ("openvino", "streaming"),
              "streaming/streaming_uncached": ("streaming", "streaming_uncached"),
              "streaming_causal_cached/streaming_causal": ("streaming_causal_cached", "streaming_causal")}
     pairs.update({f"{m}/yolov5": (m, "yolov5") for m in modes if m != "yolov5"})

@@ -13,7 +13,7 @@ from .options import device, img_size, non_negative_int, positive_int
 
 def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(name, help="frames per second and latency: YOLOv5 baseline, sliding clips, streaming, "
-                                         "causal streaming, non-overlapping clips, onnxruntime")
+                                         "causal streaming, non-overlapping clips, onnxruntime, OpenVINO")
     p.add_argument("--weights",
                    help="weights file to time (.safetensors; default: the weights shipped with the package); the "
                         "yolov5 (T = 1) and causal modes time fresh models of its scale")
@@ -33,7 +33,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
                    help="frames per repeat, rounded up to a multiple of T")
     p.add_argument("--warmup", type=non_negative_int, default=5, help="untimed frames per mode first (default 5)")
     p.add_argument("--threads", type=int, default=None,
-                   help="CPU threads for PyTorch and onnxruntime (default: PyTorch's); on a machine shared with other "
+                   help="CPU threads for PyTorch, onnxruntime and OpenVINO (default: PyTorch's); on a machine shared "
+                        "with other "
                         "work 1 avoids threads stalling on each other")
     p.add_argument("--rss-frames", type=non_negative_int, default=0,
                    help="then stream this many synthetic frames (with tracking and a jsonl writer) and record RSS")

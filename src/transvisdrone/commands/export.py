@@ -59,5 +59,6 @@ def run(args: argparse.Namespace) -> int:
     frames = "square frames" if args.frame_size is None else f"{args.frame_size[0]}x{args.frame_size[1]} frames"
     print(f"input {width}x{height} (for {frames} at {img} px); verifier: "
           f"{verifier.name + ' (runs in PyTorch)' if verifier else 'none'}")
-    print(f"manifest: {manifest}  (run with: transvisdrone detect SOURCE --backend onnxruntime --weights {manifest})")
+    print(f"manifest: {manifest}  (run with: transvisdrone detect SOURCE --backend onnxruntime --weights {manifest}; "
+          f"or --backend openvino)")
     return 0

@@ -10,7 +10,7 @@ def run_settings(backend: str, img_size: int | None, verifier: Path | None,
     """`backend torch, input 320x256 (320 px), verifier V.safetensors`.
 
     Args:
-        backend: `torch` or `onnxruntime`.
+        backend: `torch`, `onnxruntime` or `openvino`.
         img_size: Longer side of the network input; None: each frame at its own size.
         verifier: The verifier file that rescored the detections, or None (the detector alone).
         input_size: The (height, width) network input the frames ran at, where one is known.

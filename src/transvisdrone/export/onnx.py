@@ -10,7 +10,7 @@ Files written to the output folder, for a model named NAME:
 - `NAME.temporal.onnx`: temporal blocks + head for the newest frame, per level the features of
   the last T frames Tensor[B, T, C_l, H_l, W_l] (oldest first) -> per level raw
   Tensor[B, A, H_l, W_l, K].
-- `NAME.onnx.json`: the manifest `export.onnx_backend.OnnxStreamBackend` reads (model config, input
+- `NAME.onnx.json`: the manifest the export backends read (`export.parts_backend`; model config, input
   size, dtype, file and tensor names, the errors measured at export, the verifier).
 - The verifier the weights name (`verifier`), copied beside the graphs: it runs in PyTorch.
 

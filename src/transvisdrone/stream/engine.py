@@ -100,7 +100,8 @@ class StreamingDetector:
         ...     detections = engine(frame)   # `Detections` of this frame, no added latency
 
     Args:
-        backend: `TorchStreamBackend` or `export.onnx_backend.OnnxStreamBackend`.
+        backend: `TorchStreamBackend`, or an export's (`export.onnx_backend.OnnxStreamBackend`,
+            `export.openvino_backend.OpenVinoStreamBackend`).
         num_streams: Streams stepped together by `update`.
         img_size: Longer side of the network input in pixels (fixed by exported backends); None
             runs each stream at its frames' own size (weights trained on native windows).
