@@ -28,6 +28,7 @@ COMMANDS: dict[str, str] = {
     "synth": "synth",
     "data": "data",
     "verifier": "verifier",
+    "recipe": "recipe",
     "export": "export",
     "benchmark": "benchmark",
     "info": "info",

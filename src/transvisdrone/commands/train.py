@@ -25,6 +25,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--device", type=train_device, help="cpu, cuda, 0 or 0,1 (default: CUDA if available)")
     p.add_argument("--workers", type=non_negative_int, help="data workers per process (default 2)")
     p.add_argument("--seed", type=int, help="seed (default 0)")
+    p.add_argument("--hard-negatives", metavar="CSV", help="hard-negative list (`transvisdrone data hard-negatives`) "
+                   "in place of the config's data.hard_negatives")
     p.add_argument("--out", default="runs/train", help="run folder (default runs/train)")
     p.add_argument("--resume", metavar="RUN", help="continue the run in folder RUN from its last.ckpt, with its "
                    "config and data (only --epochs and --device may be given again)")
@@ -44,6 +46,8 @@ def overrides(args: argparse.Namespace) -> dict[str, Any]:
         out.setdefault("model", {})["num_frames"] = args.frames
     if args.img is not None:
         out.setdefault("data", {})["img_size"] = args.img
+    if args.hard_negatives is not None:
+        out.setdefault("data", {})["hard_negatives"] = args.hard_negatives
     return out
 
 
