@@ -20,6 +20,7 @@ import numpy as np
 
 from .api import Detector
 from .data.formats.dogfight import read_dogfight
+from .inference.scale_choice import AUTO, TileScale
 from .metrics.evaluate import evaluate
 from .metrics.frames import FramePredictions, FrameTruth
 from .stream.engine import FrameResult
@@ -61,11 +62,12 @@ def _draw_truth(image: np.ndarray, boxes_xyxy: np.ndarray) -> np.ndarray:
 
 def run_clip(detector: Detector, source: str | int | Path | FrameSource, name: str, labels: Path | None, out: Path,
              img_size: int | None, conf: float, max_frames: int | None = None,
-             on_frame: Callable[[], None] | None = None) -> ClipRun:
+             on_frame: Callable[[], None] | None = None, tile_scale: TileScale = AUTO) -> ClipRun:
     """Stream `source` through `detector` with tracking, writing `<out>/<name>.mp4` and `.jsonl`.
 
     Args:
         labels: The clip's Dogfight/NPS label file, to score against and draw (None: no scoring).
+        img_size, tile_scale: As for `Detector.stream` (None: the weights' own size, in tiles at their scale).
         max_frames: Stop after this many frames. on_frame: Called after each frame (progress).
     """
     truth = read_dogfight(labels) if labels is not None else None
@@ -74,7 +76,7 @@ def run_clip(detector: Detector, source: str | int | Path | FrameSource, name: s
     predictions: list[FramePredictions] = []
     frames: list[FrameResult] = []
     try:
-        results = detector.stream(source, img_size=img_size, conf=conf, track=True)
+        results = detector.stream(source, img_size=img_size, conf=conf, track=True, tile_scale=tile_scale)
         for result in islice(results, max_frames):
             video.write(result)
             writer.write(result)

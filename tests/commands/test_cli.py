@@ -136,11 +136,13 @@ def test_demo_on_a_video_runs_the_shipped_weights_with_their_verifier(tmp_path, 
     assert main(["demo", "--source", str(video), "--out", str(tmp_path / "out")]) == 0
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["frames"] == 4 and summary["verifier"] == str(shipped_verifier())
-    assert "backend torch, input 320 px, no tiling, verifier transvisdrone-n-t5-svanstrom-verifier.safetensors" \
-        in capsys.readouterr().out
+    assert ("backend torch, input 320 px, tiling at each camera's trained scale (a larger frame: tiles + the whole "
+            "frame), verifier transvisdrone-n-t5-svanstrom-verifier.safetensors") in capsys.readouterr().out
     assert main(["demo", "--source", str(video), "--out", str(tmp_path / "alone"), "--no-verifier"]) == 0
     assert json.loads((tmp_path / "alone" / "summary.json").read_text())["verifier"] is None
-    assert "no tiling, no verifier" in capsys.readouterr().out
+    assert "whole frame), no verifier" in capsys.readouterr().out
+    assert main(["demo", "--source", str(video), "--out", str(tmp_path / "whole"), "--tile-scale", "off"]) == 0
+    assert "no tiling, verifier" in capsys.readouterr().out
 
 
 def test_shipped_weights_are_the_default():

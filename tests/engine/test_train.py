@@ -164,4 +164,5 @@ def test_a_run_on_native_windows_says_so_in_its_weights(synth_yaml, tmp_path):
     assert inference_setup(best) == InferenceSetup(64, native_resolution=True, scales={"colour": 1.0})
     assert inference_setup(best).input_size() is None
     plain = train(synth_yaml, tmp_path / "plain")
-    assert inference_setup(plain) == InferenceSetup(64, scales={"colour": 2.0}) and inference_setup(plain).input_size() == 64
+    assert inference_setup(plain) == InferenceSetup(64, scales={"colour": 2.0})
+    assert inference_setup(plain).input_size() == 64

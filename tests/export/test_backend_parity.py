@@ -82,8 +82,8 @@ def test_backend_gives_pytorchs_detections_on_a_real_clip_with_and_without_the_v
                                                                                           capsys):
     name, folder = export
     checked = _detect(clip, tmp_path / "torch")
-    assert "backend torch, input 320x256 (320 px), no tiling, verifier transvisdrone-n-t5-svanstrom-verifier" \
-        in capsys.readouterr().out
+    assert ("backend torch, input 320x256 (320 px), tiling at scale 2: frames fit one tile, verifier "
+            "transvisdrone-n-t5-svanstrom-verifier") in capsys.readouterr().out  # colour 640x512 at scale 2: whole
     got = _detect(clip, tmp_path / name, "--backend", name, "--weights", str(folder))
     assert f"backend {name}, input 320x256 (320 px), no tiling, verifier transvisdrone-n-t5-svanstrom-verifier" \
         in capsys.readouterr().out

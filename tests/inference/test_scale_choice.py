@@ -38,7 +38,8 @@ def test_the_setup_records_scales_and_reads_older_files():
     assert back == setup and back.scale_for("grey") == 1.0 and back.scale_for("colour") == 2.0
     assert InferenceSetup(320, scales={"grey": 1.5}).scale_for("colour") == 1.5  # a kind not trained on
     old = {"inference": json.dumps({"version": 1, "img_size": 320, "native_resolution": False, "verifier": None})}
-    assert InferenceSetup.from_metadata(old).scales is None and InferenceSetup.from_metadata(old).scale_for("grey") is None
+    assert InferenceSetup.from_metadata(old).scales is None
+    assert InferenceSetup.from_metadata(old).scale_for("grey") is None
     for bad in ({"grey": 0}, {"grey": float("inf")}, {"infrared": 1.0}, {}, {"grey": True}, [1.0]):
         with pytest.raises(WeightsError, match="inference scales"):
             InferenceSetup(320, scales=bad)

@@ -10,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-from .options import device, img_size, positive_int, probability
+from .options import TILE_SCALE_HELP, device, img_size, positive_int, probability, tile_scale
 from .run_summary import run_settings
 from .threads_args import add_threads_argument, apply_threads
 from .verifier_args import add_verifier_arguments, verifier_choice
@@ -25,6 +25,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--weights", help="weights file (default: the shipped weights)")
     p.add_argument("--img", type=img_size, help="input size (default: the size the weights were trained at; each "
                    "frame's own size for weights trained on native windows)")
+    p.add_argument("--tile-scale", type=tile_scale, default="auto", metavar="S", help=TILE_SCALE_HELP)
     p.add_argument("--conf", type=probability, default=0.25, help="score threshold (default 0.25)")
     p.add_argument("--frames", type=positive_int, help="stop each clip after this many frames (default: all)")
     p.add_argument("--device", type=device, default="cpu", help="cpu, cuda, cuda:N or mps (default cpu)")
@@ -39,6 +40,8 @@ def run(args: argparse.Namespace) -> int:
 
     from ..api import Detector
     from ..demo import clip_metrics, contact_sheet, demo_sources, run_clip
+    from ..inference.scale_choice import tile_option
+    from ..inference.tiles import tiling_summary
     from ..metrics.evaluate import evaluate
     from ..stream.sources import open_source
     from ..weights.format import inference_setup, weights_or_shipped
@@ -62,9 +65,10 @@ def run(args: argparse.Namespace) -> int:
     with bar:
         for source, name, labels in opened:
             bar.set_description(name)
-            runs.append(run_clip(detector, source, name, labels, out, img, args.conf, args.frames,
-                                 lambda: bar.update(1)))
+            runs.append(run_clip(detector, source, name, labels, out, args.img, args.conf, args.frames,
+                                 lambda: bar.update(1), args.tile_scale))
     elapsed = time.perf_counter() - start
+    tiling = None if (option := tile_option(args.tile_scale, args.img)) is None else tiling_summary(option)
     count = sum(len(r.predictions) for r in runs)
     sheet = contact_sheet(runs, out / "contact_sheet.png")
     clips = {r.name: {"frames": len(r.predictions), "detections": sum(len(p.scores) for p in r.predictions),
@@ -79,7 +83,8 @@ def run(args: argparse.Namespace) -> int:
                         "targets": total.targets})
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(f"TransVisDrone-{detector.cfg.scale} T={detector.cfg.num_frames} ({weights.name}) streaming on "
-          f"{detector.device}, {run_settings('torch', img, verifier)}: {count} frames, {summary['fps']} frames/s")
+          f"{detector.device}, {run_settings('torch', img, verifier, tiling=tiling)}: {count} frames, "
+          f"{summary['fps']} frames/s")
     for name, clip in clips.items():
         scores = (f": AP50 {clip['ap50']:.3f}, precision {clip['precision']:.3f}, recall {clip['recall']:.3f} on "
                   f"{clip['targets']} labelled drone boxes") if "ap50" in clip else ""

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..stream.writers import FORMATS
-from .options import device, img_size, positive_float, positive_int, probability
+from .options import TILE_SCALE_HELP, device, img_size, positive_int, probability, tile_scale
 from .run_summary import run_settings
 from .threads_args import add_threads_argument, apply_threads
 from .verifier_args import add_verifier_arguments, verifier_choice
@@ -26,17 +26,16 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p = subparsers.add_parser(name, help="detect (and track) drones in a video, frames, camera or stream",
                               description="Each frame is scored on its causal clip as it arrives (one backbone pass "
                                           "per frame); writes per-frame detections and optionally an annotated mp4.")
-    p.add_argument("source", help="video file, frame folder, glob of frames ('clip/*.png'), camera index or URL")
+    p.add_argument("source", help="video file, frame folder, glob of frames ('clip/*.png'), camera index or URL; "
+                                  "a folder or glob of videos ('videos/*.mp4'): each video, one output each")
     p.add_argument("--weights",
                    help="weights (.safetensors; default: the weights shipped with the package); with --backend "
-                        "onnxruntime, an export's .onnx.json or its folder")
+                        "onnxruntime or openvino, an export's .onnx.json or its folder")
     p.add_argument("--img", type=img_size,
                    help="network input size, longer side (default: the size the weights were trained at; "
                         "each frame's own size for weights trained on native windows)")
-    p.add_argument("--tile-scale", type=positive_float, metavar="S",
-                   help="see frames at S source pixels per input pixel: a frame larger than the input at that scale "
-                        "runs as overlapping input-sized tiles, each with its own clip of features, plus the whole "
-                        "frame, merged (e.g. 1 for drones at their own size; --backend torch; default: no tiling)")
+    p.add_argument("--tile-scale", type=tile_scale, default="auto", metavar="S",
+                   help=TILE_SCALE_HELP + "; a number runs on --backend torch only, whose exports run frames whole")
     p.add_argument("--conf", type=probability, default=0.25,
                    help="score threshold: only detections scored at least this are written (default 0.25)")
     p.add_argument("--iou", type=probability, default=0.45, help="NMS IoU threshold (default 0.45)")
@@ -51,8 +50,9 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
                    help="with --track, also write the low-score detections scored at least CONF (below --conf) "
                         "that continue a track")
     p.add_argument("--device", type=device, default="cpu", help="cpu, cuda, cuda:N or mps (default cpu)")
-    p.add_argument("--backend", choices=("torch", "onnxruntime"), default="torch",
-                   help="run the PyTorch weights or an ONNX export (default torch); an export runs the frames "
+    p.add_argument("--backend", choices=("torch", "onnxruntime", "openvino"), default="torch",
+                   help="run the PyTorch weights or an ONNX export on onnxruntime or OpenVINO (default torch); an "
+                        "export runs the frames "
                         "it was exported for (export --frame-size) and the verifier it names")
     p.add_argument("--cache-layers", action="store_true",
                    help="causal models: cache every temporal layer (faster; not identical to the clip model)")
@@ -91,15 +91,16 @@ def _prepare(args: argparse.Namespace) -> tuple[StreamingDetector, ByteTracker |
         return engine, tracker, detector.cfg.names, verifier
     from ..errors import ConfigError
     from ..export.onnx_backend import OnnxStreamBackend
+    from ..export.openvino_backend import OpenVinoStreamBackend
     from ..stream.engine import StreamingDetector
 
     if args.weights is None:
-        raise ConfigError("--backend onnxruntime needs --weights: an export's .onnx.json or its folder")
+        raise ConfigError(f"--backend {args.backend} needs --weights: an export's .onnx.json or its folder")
     for flag, given in (("--augment", args.augment), ("--cache-layers", args.cache_layers),
-                        ("--tile-scale", args.tile_scale is not None)):
+                        ("--tile-scale", args.tile_scale not in (None, "auto"))):
         if given:
             raise ConfigError(f"{flag} runs on --backend torch only")
-    backend = OnnxStreamBackend(args.weights, args.device)
+    backend = (OpenVinoStreamBackend if args.backend == "openvino" else OnnxStreamBackend)(args.weights, args.device)
     if args.img is not None and args.img != max(backend.input_size):
         raise ConfigError(f"{args.weights}: this export runs at {max(backend.input_size)} px; --img {args.img} needs "
                           f"an export at that size (transvisdrone export --img {args.img})")
@@ -139,6 +140,41 @@ def _written_threshold(args: argparse.Namespace) -> float:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..engine.distributed import launched_by_torchrun
+    from ..stream.video_list import video_files
+
+    videos = video_files(args.source)
+    if videos is None and not launched_by_torchrun():
+        return _detect_source(args)
+    return _detect_videos(args, videos or [args.source])
+
+
+def _detect_videos(args: argparse.Namespace, sources: list) -> int:
+    """Each of `sources` detected as a source of its own (one output each), in order; under torchrun shared
+    out by whole videos over the processes (`engine.sharding`), a rerun skipping the videos already done."""
+    from ..engine.distributed import launched_by_torchrun
+    from ..engine.sharding import PartFolder, parts_folder, process_device, run_key, share_videos
+    from ..stream.video_list import frame_count
+
+    def detect(index: int) -> dict[str, object]:
+        if _detect_source(argparse.Namespace(**{**vars(args), "source": str(sources[index])})):
+            raise KeyboardInterrupt  # the only failure `_detect_source` returns rather than raises
+        return {}
+
+    if not launched_by_torchrun():
+        for index in range(len(sources)):
+            detect(index)
+        return 0
+    args.device = process_device(args.device)
+    parts = PartFolder(parts_folder(Path(args.out)), run_key(vars(args)))
+    counts = [frame_count(Path(s)) if Path(s).is_file() else 1 for s in sources]
+    if share_videos([Path(s).stem for s in sources], counts, parts, detect) is not None:
+        parts.remove()
+        print(f"{len(sources)} sources detected: {args.out}")
+    return 0
+
+
+def _detect_source(args: argparse.Namespace) -> int:
     from itertools import chain, islice
 
     from tqdm import tqdm

@@ -7,6 +7,7 @@ They import nothing heavy: only `--device` with an accelerator asks PyTorch whet
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import sys
 
@@ -63,6 +64,23 @@ def positive_float(text: str) -> float:
     if not value > 0:
         raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
     return value
+
+
+def tile_scale(text: str) -> float | str | None:
+    """`auto` (the weights' scale for each video's kind of camera), `off` (no tiling) or a scale > 0."""
+    if text in ("auto", "off"):
+        return None if text == "off" else text
+    value = _number(text, float)
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be auto, off or a number > 0, got {text}")
+    return value
+
+
+#: `--tile-scale`'s help, shared by the commands that take it.
+TILE_SCALE_HELP = ("see frames at S source pixels per input pixel: a frame larger than the input at that scale runs as "
+                   "overlapping input-sized tiles, each with its own clip of features, plus the whole frame, merged; "
+                   "auto (default): the scale the weights were trained at for the video's kind of camera (grey: "
+                   "thermal, colour: visible; the shipped weights: 1 and 2), off: every frame whole (as --img does)")
 
 
 def img_size(text: str) -> int:

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 from ..data.config import default_cache_dir
 from ..errors import ConfigError
-from .options import device, img_size, positive_float, positive_int, probability
+from .options import TILE_SCALE_HELP, device, img_size, positive_int, probability, tile_scale
 from .run_summary import run_settings
 from .threads_args import add_threads_argument, apply_threads
 from .verifier_args import add_verifier_arguments, verifier_choice
@@ -30,9 +30,7 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--img", type=img_size,
                    help="longer side of the network input (default: the size the weights were trained at; "
                         "each video's own size for weights trained on native windows)")
-    p.add_argument("--tile-scale", type=positive_float, metavar="S",
-                   help="see frames at S source pixels per input pixel, in tiles plus the whole frame (as detect "
-                        "--tile-scale; every frame up to the last scored one streams; default: no tiling)")
+    p.add_argument("--tile-scale", type=tile_scale, default="auto", metavar="S", help=TILE_SCALE_HELP)
     p.add_argument("--every", type=positive_int, default=4,
                    help="score every k-th frame of interest (default 4, the Dogfight protocol)")
     p.add_argument("--conf", type=probability, default=0.001, help="score threshold before NMS (default 0.001)")
@@ -61,12 +59,16 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
 
 
 def _evaluate(args: argparse.Namespace
-              ) -> tuple[list[FrameTruth], list[FramePredictions], dict[str, float], dict[str, object]]:
-    """Run the model over the split: (truths, predictions, fps per video, timing dict)."""
+              ) -> tuple[list[FrameTruth], list[FramePredictions], dict[str, float], dict[str, object]] | None:
+    """Run the model over the split: (truths, predictions, fps per video, timing dict); None in a torchrun
+    process other than rank 0 (its videos done, rank 0 reports)."""
     from ..api import Detector
     from ..data.dataset_yaml import load_dataset_spec
     from ..data.sources import load_split
-    from ..engine.evaluation import eval_settings, evaluate_videos
+    from ..engine.evaluation import eval_settings
+    from ..engine.sharding import process_device
+    from ..engine.shared_runs import evaluate_shared
+    from ..inference.scale_choice import tile_option
     from ..inference.tiles import tiling_summary
     from ..metrics.predictions_file import write_predictions_file
     from ..weights.format import inference_setup, weights_or_shipped
@@ -76,23 +78,26 @@ def _evaluate(args: argparse.Namespace
         raise ConfigError("val needs --data (or --predictions FILE to re-score)")
     if args.no_cache and args.cache_max_side:
         raise ConfigError("--no-cache decodes full-size frames; it cannot be combined with --cache-max-side")
-    if args.tile_scale is not None and args.cache_max_side:
+    if args.tile_scale not in (None, "auto") and args.cache_max_side:
         raise ConfigError("--tile-scale sees frames at their own pixels; --cache-max-side would shrink them first")
     args.weights = weights_or_shipped(args.weights)
     spec = load_dataset_spec(args.data)
     if args.split not in spec.splits:
         raise ConfigError(f"{args.data}: no split {args.split!r}; it has {', '.join(spec.splits) or 'none'}")
     verifier = chosen_verifier(args.weights, inference_setup(args.weights), verifier_choice(args))
-    detector = Detector.from_weights(args.weights, args.device, verifier or False)
+    detector = Detector.from_weights(args.weights, process_device(args.device), verifier or False)
+    tiling = tile_option(args.tile_scale, args.img)
     args.img = detector.setup.input_size(args.img)
     cache_dir = None if args.no_cache else args.cache_dir
     videos = load_split(spec, args.split, cache_dir, cache_max_side=args.cache_max_side)
-    if args.tile_scale is None:
+    if tiling is None or (tiling == "auto" and not detector.setup.scales):
         _warn_scale(videos, args.img)
     settings = eval_settings(img_size=args.img, conf=args.conf, iou=args.iou, batch_size=args.batch,
                             classes=detector.cfg.class_indices(args.classes), augment=args.augment,
-                            tile_scale=args.tile_scale)
-    result = evaluate_videos(detector, videos, args.every, settings, progress=not args.no_progress)
+                            tile_scale=tiling)
+    result = evaluate_shared(detector, videos, args.every, settings, args.out, vars(args), not args.no_progress)
+    if result is None:
+        return None
     write_predictions_file(args.out / "predictions.json", result.truths, result.predictions, result.fps)
     timing = {"fps": result.scored_per_second, "fps_processed": result.processed_per_second,
               "seconds": result.seconds, "frames_processed": result.frames_processed,
@@ -100,11 +105,11 @@ def _evaluate(args: argparse.Namespace
               "settings": {"weights": str(args.weights), "verifier": verifier and str(verifier),
                            "data": str(args.data), "split": args.split,
                            "every": args.every, "img": args.img, "conf": args.conf, "iou": args.iou,
-                           "augment": args.augment, "tile_scale": args.tile_scale,
+                           "augment": args.augment, "tile_scale": tiling,
                            "num_frames": detector.cfg.num_frames,
                            "device": str(detector.device)},
               "ran": run_settings("torch", args.img, verifier,
-                                  tiling=None if args.tile_scale is None else tiling_summary(args.tile_scale))}
+                                  tiling=None if tiling is None else tiling_summary(tiling))}
     return result.truths, result.predictions, result.fps, timing
 
 
@@ -148,7 +153,10 @@ def run(args: argparse.Namespace) -> int:
         truths, predictions, fps = contents.truths, contents.predictions, contents.fps
         timing = {"fps": None, "fps_processed": None, "settings": {"predictions": str(args.predictions)}}
     else:
-        truths, predictions, fps, timing = _evaluate(args)
+        evaluated = _evaluate(args)
+        if evaluated is None:
+            return 0
+        truths, predictions, fps, timing = evaluated
     metrics, report = build_report(truths, predictions, fps)
     ran = timing.pop("ran", None)
     report.update(timing)
