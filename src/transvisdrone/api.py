@@ -15,7 +15,7 @@ from .errors import ConfigError
 from .inference.clip_runner import ClipRunner, InferenceSettings
 from .inference.postprocess import Detections
 from .inference.scale_choice import AUTO, TileScale, choose_tile_scale, tile_option
-from .inference.tiles import plan_tiles
+from .inference.tiles import TileGrid, plan_tiles
 from .inference.video_scoring import score_video
 from .models import TransVisDrone, build_model
 from .models.verifier import ClipVerifier
@@ -144,15 +144,16 @@ class Detector:
         tracker = ByteTracker.for_threshold(conf, track_low_conf) if track else None
         size, indices = self.setup.input_size(img_size), self.cfg.class_indices(classes)
 
-        def make(streams: int) -> StreamingDetector:
+        def make(grid: TileGrid | None = None) -> StreamingDetector:  # the model letterboxes tiles of any size
             return StreamingDetector.from_model(self.model, cache_layers=cache_layers, img_size=size,
                                                 conf=tracker.low if tracker else conf, iou=iou,
                                                 max_detections=max_detections, classes=indices, augment=augment,
-                                                verifier=self.verifier, num_streams=streams, square=False)
+                                                verifier=self.verifier, num_streams=1 if grid is None else
+                                                len(grid.windows), square=False)
 
         tile_scale = tile_option(tile_scale, img_size)
         if tile_scale is None or (tile_scale == AUTO and (self.setup.native_resolution or not self.setup.scales)):
-            return make(1), tracker
+            return make(), tracker
         _tile_size(size)
         return TiledStreamingDetector(make, tile_scale, iou, max_detections, self.setup), tracker
 

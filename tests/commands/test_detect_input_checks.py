@@ -81,9 +81,6 @@ def test_frames_far_larger_than_the_input_are_warned_about_once_unless_tiled(wei
     assert "shrunk" not in captured.err and "tiles 3x2 at scale 1 (+ the whole frame)" in captured.out
     rows = [json.loads(line) for line in (tmp_path / "o" / "big.jsonl").read_text().splitlines()]
     assert len(rows) == 3
-    assert main(["detect", str(folder), "--backend", "onnxruntime", "--weights", str(tmp_path),
-                 "--tile-scale", "1"]) == 2
-    assert "--tile-scale runs on --backend torch only" in capsys.readouterr().err
 
 
 def test_val_warns_once_about_large_frames_and_says_how_it_ran(weights, synth_yaml, tmp_path, capsys):

@@ -26,12 +26,13 @@ BOX_TOL = 0.05
 CONF = 0.05
 FRAMES = 8
 CLIP = Path("svanstrom") / "visible" / "V_DRONE_001.mp4"  # 640x512: PyTorch runs it at 320x256, not 320x320
+TILE_SCALE = 1  # the clip at scale 1: 3x2 tiles of 320x320, whose parts the export also writes
 
 
 def _onnx_export(out: Path, frame_size: str) -> Path:
     pytest.importorskip("onnxruntime")
     pytest.importorskip("onnx")
-    assert main(["export", "--frame-size", frame_size, "--out", str(out)]) == 0
+    assert main(["export", "--frame-size", frame_size, "--tile-scale", str(TILE_SCALE), "--out", str(out)]) == 0
     return out
 
 
@@ -53,7 +54,8 @@ def clip(shared_data: Path) -> Path:
 
 @pytest.fixture(scope="module", params=sorted(EXPORTS))
 def export(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> tuple[str, Path]:
-    """(backend name, its export of the shipped weights and verifier for 640x512 frames)."""
+    """(backend name, its export of the shipped weights and verifier for 640x512 frames, with tile parts for
+    those frames at `TILE_SCALE`)."""
     return request.param, EXPORTS[request.param](tmp_path_factory.mktemp(request.param), "640x512")
 
 
@@ -85,8 +87,8 @@ def test_backend_gives_pytorchs_detections_on_a_real_clip_with_and_without_the_v
     assert ("backend torch, input 320x256 (320 px), tiling at scale 2: frames fit one tile, verifier "
             "transvisdrone-n-t5-svanstrom-verifier") in capsys.readouterr().out  # colour 640x512 at scale 2: whole
     got = _detect(clip, tmp_path / name, "--backend", name, "--weights", str(folder))
-    assert f"backend {name}, input 320x256 (320 px), no tiling, verifier transvisdrone-n-t5-svanstrom-verifier" \
-        in capsys.readouterr().out
+    assert (f"backend {name}, input 320x256 (320 px), tiling at scale 2: frames fit one tile, verifier "
+            "transvisdrone-n-t5-svanstrom-verifier") in capsys.readouterr().out  # the export records the scales
     assert _assert_same_detections(got, checked) >= FRAMES  # the clip has a drone scored in most frames
     alone = _detect(clip, tmp_path / f"{name}-alone", "--backend", name, "--weights", str(folder), "--no-verifier")
     assert "no verifier" in capsys.readouterr().out
@@ -94,6 +96,23 @@ def test_backend_gives_pytorchs_detections_on_a_real_clip_with_and_without_the_v
     # the verifier ran: it lowered scores
     assert sum(map(len, (e["scores"] for e in alone))) > 0
     assert max(s for e in checked for s in e["scores"]) < max(s for e in alone for s in e["scores"])
+
+
+def test_backend_tiles_as_pytorch_does_on_the_tile_parts_it_was_exported_with(export, clip, tmp_path, capsys):
+    name, folder = export
+    checked = _detect(clip, tmp_path / "torch", "--tile-scale", str(TILE_SCALE))
+    assert "tiles 3x2 at scale 1 (+ the whole frame)" in capsys.readouterr().out
+    got = _detect(clip, tmp_path / name, "--backend", name, "--weights", str(folder), "--tile-scale", str(TILE_SCALE))
+    assert f"backend {name}, input 320x256 (320 px), tiles 3x2 at scale 1 (+ the whole frame)" \
+        in capsys.readouterr().out
+    assert _assert_same_detections(got, checked) >= FRAMES
+    # tiles of a shape the export has no parts for: refused at the first frame, saying which export to run
+    assert main(["detect", str(clip), "--backend", name, "--weights", str(folder), "--tile-scale", "1.8",
+                 "--out", str(tmp_path / "o"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "at scale 1.8, 640x512 frames run as 2x1 tiles of 320x284" in err
+    assert "export with --frame-size 640x512 --tile-scale 1.8" in err
+    assert not (tmp_path / "o" / f"{clip.stem}.jsonl").exists()
 
 
 def test_backend_refuses_frames_its_export_was_not_made_for_before_writing(export, clip, tmp_path, capsys):
@@ -108,7 +127,7 @@ def test_backend_refuses_frames_its_export_was_not_made_for_before_writing(expor
     err = capsys.readouterr().err
     assert "320x320 frames run at a 320x320 input" in err and "export with --frame-size 320x320" in err
     assert not (tmp_path / "o").exists()
-    for flag in (["--cache-layers"], ["--augment"], ["--tile-scale", "1"]):
+    for flag in (["--cache-layers"], ["--augment"]):
         assert main(["detect", str(clip), "--backend", name, "--weights", str(folder), *flag]) == 2
         assert f"{flag[0]} runs on --backend torch only" in capsys.readouterr().err
     assert main(["detect", str(clip), "--backend", name, "--weights", str(folder), "--img", "640"]) == 2

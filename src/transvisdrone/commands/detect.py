@@ -19,6 +19,7 @@ if TYPE_CHECKING:
 
     from ..stream.engine import FrameResult, StreamingDetector
     from ..stream.sources import FrameSource
+    from ..stream.tiled import TiledStreamingDetector
     from ..stream.tracker import ByteTracker
 
 
@@ -35,7 +36,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
                    help="network input size, longer side (default: the size the weights were trained at; "
                         "each frame's own size for weights trained on native windows)")
     p.add_argument("--tile-scale", type=tile_scale, default="auto", metavar="S",
-                   help=TILE_SCALE_HELP + "; a number runs on --backend torch only, whose exports run frames whole")
+                   help=TILE_SCALE_HELP + "; an export (--backend onnxruntime or openvino) runs tiles on the tile "
+                                          "parts `export --frame-size` wrote for the weights' scales")
     p.add_argument("--conf", type=probability, default=0.25,
                    help="score threshold: only detections scored at least this are written (default 0.25)")
     p.add_argument("--iou", type=probability, default=0.45, help="NMS IoU threshold (default 0.45)")
@@ -69,7 +71,8 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.set_defaults(func=run)
 
 
-def _prepare(args: argparse.Namespace) -> tuple[StreamingDetector, ByteTracker | None, list[str], Path | None]:
+def _prepare(args: argparse.Namespace) -> tuple[StreamingDetector | TiledStreamingDetector, ByteTracker | None,
+                                                list[str], Path | None]:
     """Load the model and check every option against it before any frame is read or file opened:
     (the streaming engine, the tracker or None, the class names, the verifier file or None)."""
     from ..stream.tracker import ByteTracker
@@ -92,23 +95,29 @@ def _prepare(args: argparse.Namespace) -> tuple[StreamingDetector, ByteTracker |
     from ..errors import ConfigError
     from ..export.onnx_backend import OnnxStreamBackend
     from ..export.openvino_backend import OpenVinoStreamBackend
-    from ..stream.engine import StreamingDetector
+    from ..export.stream_engine import export_stream_engine
+    from ..inference.scale_choice import tile_option
 
     if args.weights is None:
         raise ConfigError(f"--backend {args.backend} needs --weights: an export's .onnx.json or its folder")
-    for flag, given in (("--augment", args.augment), ("--cache-layers", args.cache_layers),
-                        ("--tile-scale", args.tile_scale not in (None, "auto"))):
+    for flag, given in (("--augment", args.augment), ("--cache-layers", args.cache_layers)):
         if given:
             raise ConfigError(f"{flag} runs on --backend torch only")
-    backend = (OpenVinoStreamBackend if args.backend == "openvino" else OnnxStreamBackend)(args.weights, args.device)
+    runtime = OpenVinoStreamBackend if args.backend == "openvino" else OnnxStreamBackend
+
+    def open_parts(tiles: str | None) -> OnnxStreamBackend | OpenVinoStreamBackend:
+        return runtime(args.weights, args.device, tiles=tiles)
+
+    backend = open_parts(None)
     if args.img is not None and args.img != max(backend.input_size):
         raise ConfigError(f"{args.weights}: this export runs at {max(backend.input_size)} px; --img {args.img} needs "
                           f"an export at that size (transvisdrone export --img {args.img})")
     verifier = backend.verifier_file if choice is True else choice or None
     tracker = ByteTracker.for_threshold(args.conf, args.track_low_conf) if args.track else None
-    engine = StreamingDetector(backend, conf=tracker.low if tracker else args.conf, iou=args.iou,
-                               classes=backend.cfg.class_indices(args.classes),
-                               verifier=load_verifier(verifier, args.device) if verifier else None)
+    engine = export_stream_engine(open_parts, backend, tile_option(args.tile_scale, args.img),
+                                  conf=tracker.low if tracker else args.conf, iou=args.iou,
+                                  classes=backend.cfg.class_indices(args.classes),
+                                  verifier=load_verifier(verifier, args.device) if verifier else None)
     return engine, tracker, backend.cfg.names, verifier
 
 

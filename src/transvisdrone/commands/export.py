@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from .options import frame_size, img_size, positive_int
+from .options import frame_size, img_size, positive_float, positive_int
 from .verifier_args import add_verifier_arguments, verifier_choice
 
 
@@ -20,7 +20,12 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--frame-size", type=frame_size, metavar="WxH",
                    help="width x height of the frames you will run (e.g. 1920x1080): the input is then the "
                         "letterbox PyTorch gives them (1920x1080 at 320 px: 320x192), so the export detects what "
-                        "PyTorch does; default a square --img input, for square frames")
+                        "PyTorch does; default a square --img input, for square frames. Where the weights' scale "
+                        "for a kind of camera cuts such frames into tiles, the parts for those tiles are written too "
+                        "(detect tiles by default)")
+    p.add_argument("--tile-scale", type=positive_float, action="append", default=[], metavar="S",
+                   help="with --frame-size, also write tile parts for the tiles of those frames at scale S (for "
+                        "detect --tile-scale S); repeatable")
     add_verifier_arguments(p)
     p.add_argument("--half", action="store_true", help="fp16 graphs (GPU / TensorRT)")
     p.add_argument("--dynamic-batch", action="store_true", help="dynamic batch dimension (several streams)")
@@ -45,16 +50,21 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"{weights}: trained on native-resolution windows, these weights run each video at its own "
                           f"size, but an export has one fixed input: give --img (your frames' longer side)")
     img = setup.input_size(args.img)
+    if args.tile_scale and args.frame_size is None:
+        raise ConfigError("--tile-scale needs --frame-size: tiles are cut from frames of one size")
     verifier = chosen_verifier(weights, setup, verifier_choice(args))
     if verifier is not None:
         load_verifier(verifier)  # a bad file stops the export before any graph is written
     manifest = export_onnx(model_from_weights(weights), out, name=weights.stem, img_size=img, half=args.half,
                            dynamic_batch=args.dynamic_batch, opset=args.opset,
                            frame_size=None if args.frame_size is None else args.frame_size[::-1],
-                           verifier=verifier)
+                           verifier=verifier, scales=None if setup.native_resolution else setup.scales,
+                           tile_scales=args.tile_scale)
     info = json.loads(manifest.read_text())
-    for part, file in info["files"].items():
-        print(f"{part:>8}: {out / file}  (max |onnxruntime - PyTorch| = {info['max_abs_error'][part]:.2e})")
+    for label, parts in [("", info), *((f" ({key} tiles)", tiles) for key, tiles in info["tiles"].items())]:
+        for part, file in parts["files"].items():
+            print(f"{part + label:>8}: {out / file}  (max |onnxruntime - PyTorch| = "
+                  f"{parts['max_abs_error'][part]:.2e})")
     height, width = info["input_size"]
     frames = "square frames" if args.frame_size is None else f"{args.frame_size[0]}x{args.frame_size[1]} frames"
     print(f"input {width}x{height} (for {frames} at {img} px); verifier: "

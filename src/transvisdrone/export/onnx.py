@@ -10,8 +10,12 @@ Files written to the output folder, for a model named NAME:
 - `NAME.temporal.onnx`: temporal blocks + head for the newest frame, per level the features of
   the last T frames Tensor[B, T, C_l, H_l, W_l] (oldest first) -> per level raw
   Tensor[B, A, H_l, W_l, K].
+- `NAME.tilesWxH.frame.onnx`, `NAME.tilesWxH.temporal.onnx`: the two streaming parts again for the input of
+  W x H tiles, batch dynamic (one stream per tile), for each tile shape that a weights' scale (or an asked
+  one) cuts the export's frames into (`inference.tiles.plan_tiles`); none without a frame size.
 - `NAME.onnx.json`: the manifest the export backends read (`export.parts_backend`; model config, input
-  size, dtype, file and tensor names, the errors measured at export, the verifier).
+  size, dtype, file and tensor names, the errors measured at export, the verifier, the weights' scales and
+  the tile parts by tile shape).
 - The verifier the weights name (`verifier`), copied beside the graphs: it runs in PyTorch.
 
 The input size is fixed (window padding and the attention masks depend on it); the batch is
@@ -30,6 +34,7 @@ import copy
 import json
 import shutil
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +43,7 @@ from torch import nn
 
 from ..data.letterbox import letterbox_params
 from ..errors import TransVisDroneError
+from ..inference.tiles import TileGrid, plan_tiles
 from ..models import TransVisDrone
 from ..models.newest_frame import newest_frame_block, plan_block
 
@@ -121,6 +127,55 @@ def _export(module: nn.Module, args: tuple[torch.Tensor, ...], path: Path, input
                           output_names=outputs, dynamic_axes=axes, do_constant_folding=True)
 
 
+def _write_parts(model: TransVisDrone, out_dir: Path, stem: str, input_size: tuple[int, int], parts: tuple[str, ...],
+                 half: bool, dynamic_batch: bool, opset: int) -> dict:
+    """Export and check `parts` (of clip, frame, temporal) for one input (height, width) as `<stem>.<part>.onnx`.
+
+    Returns:
+        The manifest's entries for them: `files` and `max_abs_error` by part, `input_size`, `feature_shapes`
+        (per level [C_l, H_l, W_l]).
+    """
+    dtype = torch.float16 if half else torch.float32
+    t, batch = model.num_frames, 2 if dynamic_batch else 1
+    levels = [f"level{i}" for i in range(len(model.strides))]
+    raw = [f"raw{i}" for i in range(len(model.strides))]
+    gen = torch.Generator().manual_seed(0)
+    clips = torch.rand(batch, t, 3, *input_size, generator=gen)
+    with torch.no_grad():  # inference-mode tensors cannot be traced
+        feats = [f.view(batch, t, *f.shape[1:]) for f in model.extract(clips.flatten(0, 1))]
+    exported = copy.deepcopy(model).to(dtype)
+    sizes = [tuple(f.shape[-2:]) for f in feats]
+    files, errors = {}, {}
+    for part, (inputs, outputs, args) in _parts(clips, feats, levels, raw).items():
+        if part not in parts:
+            continue
+        path = out_dir / f"{stem}.{part}.onnx"
+        _export(_part(part, exported, sizes), tuple(a.to(dtype) for a in args), path, inputs, outputs,
+                dynamic_batch, opset)
+        errors[part] = _check(path, _part(part, model, sizes), args, inputs, "float16" if half else "float32")
+        files[part] = path.name
+    return {"files": files, "input_size": list(input_size), "feature_shapes": [list(f.shape[2:]) for f in feats],
+            "max_abs_error": errors}
+
+
+def tile_key(shape: tuple[int, int]) -> str:
+    """`WxH` of a (height, width) tile shape: the key of its parts in a manifest's `tiles`."""
+    return f"{shape[1]}x{shape[0]}"
+
+
+def tile_shape(grid: TileGrid) -> tuple[int, int]:
+    """(height, width) of a grid's tiles (all of one size), pixels of the scaled frame."""
+    x0, y0, x1, y1 = grid.windows[0]
+    return y1 - y0, x1 - x0
+
+
+def tile_shapes(frame_size: tuple[int, int], scales: Sequence[float], img_size: int) -> list[tuple[int, int]]:
+    """The distinct (height, width) tile shapes that (H, W) frames are cut into at `scales` with `img_size` tiles
+    (`inference.tiles.plan_tiles`; a scale at which the frames fit one tile adds none)."""
+    grids = [plan_tiles(frame_size, scale, img_size) for scale in scales]
+    return sorted({tile_shape(grid) for grid in grids if grid.tiled})
+
+
 def _check(path: Path, module: nn.Module, args: tuple[torch.Tensor, ...], inputs: list[str], dtype: str) -> float:
     """Max abs error of onnxruntime against (fp32) PyTorch `module`, raising `ExportError` beyond the tolerance."""
     import onnxruntime as ort
@@ -150,20 +205,25 @@ def export_input_size(img_size: int, stride: int, frame_size: tuple[int, int] | 
 
 def export_onnx(model: TransVisDrone, out_dir: str | Path, name: str = "model", img_size: int = 640,
                 half: bool = False, dynamic_batch: bool = False, opset: int = 17,
-                frame_size: tuple[int, int] | None = None, verifier: Path | None = None) -> Path:
-    """Write the clip model and the two streaming parts as ONNX, checked against PyTorch.
+                frame_size: tuple[int, int] | None = None, verifier: Path | None = None,
+                scales: dict[str, float] | None = None, tile_scales: Sequence[float] = ()) -> Path:
+    """Write the clip model and the two streaming parts as ONNX, checked against PyTorch, and tile parts.
 
     Args:
         model: The detector (CPU; put in eval mode).
         out_dir: Output folder (created).
         name: File name stem.
-        img_size: Longer side of the network input, a multiple of the coarsest stride (e.g. 640).
+        img_size: Longer side of the network input, a multiple of the coarsest stride (e.g. 640); also the
+            side of a tile.
         half: Export fp16 graphs (for GPUs / TensorRT); checked against fp32 PyTorch.
         dynamic_batch: Make the batch dimension dynamic (several streams per call).
         opset: ONNX opset.
         frame_size: (height, width) of the frames the export will run: its input is then the letterbox
             PyTorch gives them (`export_input_size`); None: a square `img_size` input.
         verifier: A verifier file to copy beside the graphs and name in the manifest (None: none).
+        scales: The weights' pixel scale per kind of camera (`InferenceSetup.scales`), recorded in the
+            manifest for `--tile-scale auto`; None: none recorded (frames run whole).
+        tile_scales: More scales to write tile parts for, beside those of `scales`.
 
     Returns:
         The manifest path `<out_dir>/<name>.onnx.json`.
@@ -180,36 +240,24 @@ def export_onnx(model: TransVisDrone, out_dir: str | Path, name: str = "model", 
     stride = max(model.strides)
     if img_size % stride:
         raise ExportError(f"--img must be a multiple of {stride}, got {img_size}")
-    in_h, in_w = export_input_size(img_size, stride, frame_size)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     model = copy.deepcopy(model).cpu().float().eval()
-    dtype = torch.float16 if half else torch.float32
-    t, batch = model.num_frames, 2 if dynamic_batch else 1
-    levels = [f"level{i}" for i in range(len(model.strides))]
-    raw = [f"raw{i}" for i in range(len(model.strides))]
-    gen = torch.Generator().manual_seed(0)
-    clips = torch.rand(batch, t, 3, in_h, in_w, generator=gen)
-    with torch.no_grad():  # inference-mode tensors cannot be traced
-        feats = [f.view(batch, t, *f.shape[1:]) for f in model.extract(clips.flatten(0, 1))]
-    exported = copy.deepcopy(model).to(dtype)
-    sizes = [tuple(f.shape[-2:]) for f in feats]
-    files, errors = {}, {}
-    for part, (inputs, outputs, args) in _parts(clips, feats, levels, raw).items():
-        path = out_dir / f"{name}.{part}.onnx"
-        _export(_part(part, exported, sizes), tuple(a.to(dtype) for a in args), path, inputs, outputs,
-                dynamic_batch, opset)
-        errors[part] = _check(path, _part(part, model, sizes), args, inputs, "float16" if half else "float32")
-        files[part] = path.name
+    whole = _write_parts(model, out_dir, name, export_input_size(img_size, stride, frame_size),
+                         ("clip", "frame", "temporal"), half, dynamic_batch, opset)
+    shapes = [] if frame_size is None else tile_shapes(frame_size, [*(scales or {}).values(), *tile_scales], img_size)
+    tiles = {tile_key(shape): _write_parts(model, out_dir, f"{name}.tiles{tile_key(shape)}",
+                                           export_input_size(img_size, stride, shape), ("frame", "temporal"), half,
+                                           True, opset)
+             for shape in shapes}
     if verifier is not None and (out_dir / verifier.name).resolve() != Path(verifier).resolve():
         shutil.copyfile(verifier, out_dir / verifier.name)
-    manifest = {"format": FORMAT, "version": 1, "model_config": model.cfg.to_dict(),
-                "input_size": [in_h, in_w], "img_size": img_size,
+    levels = [f"level{i}" for i in range(len(model.strides))]
+    manifest = {"format": FORMAT, "version": 2, "model_config": model.cfg.to_dict(), **whole, "img_size": img_size,
                 "frame_size": None if frame_size is None else list(frame_size),
                 "verifier": None if verifier is None else verifier.name, "dtype": "float16" if half else "float32",
-                "dynamic_batch": dynamic_batch, "files": files,
-                "inputs": {"clip": "clips", "frame": "frames", "temporal": levels},
-                "feature_shapes": [list(f.shape[2:]) for f in feats], "max_abs_error": errors}
+                "dynamic_batch": dynamic_batch, "inputs": {"clip": "clips", "frame": "frames", "temporal": levels},
+                "scales": scales, "tiles": tiles}
     path = out_dir / f"{name}.onnx.json"
     path.write_text(json.dumps(manifest, indent=2))
     return path

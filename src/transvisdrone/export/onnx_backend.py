@@ -21,17 +21,19 @@ class OnnxStreamBackend(ExportedPartsBackend):
         stride: Frame step inside a clip.
         threads: onnxruntime's intra-op threads; None for PyTorch's count (`torch.get_num_threads()`,
             which `threads.apply_threads` and the commands' `--threads` set).
+        tiles: Run the export's parts for tiles of this shape (`WxH`) instead of the whole frame's.
 
     Attributes: those of `ExportedPartsBackend` (`input_size`, `verifier_file`, ...).
     """
 
-    def __init__(self, manifest: str | Path, device: str = "cpu", stride: int = 1, threads: int | None = None) -> None:
+    def __init__(self, manifest: str | Path, device: str = "cpu", stride: int = 1, threads: int | None = None,
+                 tiles: str | None = None) -> None:
         try:
             import onnxruntime as ort
         except ImportError:
             raise ConfigError("--backend onnxruntime needs onnxruntime: pip install 'transvisdrone[export]'") from None
 
-        super().__init__(manifest, stride)
+        super().__init__(manifest, stride, tiles)
         providers = ["CPUExecutionProvider"]
         if device.startswith("cuda"):
             if "CUDAExecutionProvider" not in ort.get_available_providers():

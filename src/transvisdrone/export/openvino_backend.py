@@ -26,11 +26,13 @@ class OpenVinoStreamBackend(ExportedPartsBackend):
         stride: Frame step inside a clip.
         threads: OpenVINO's inference threads; None for PyTorch's count (`torch.get_num_threads()`,
             which `threads.apply_threads` and the commands' `--threads` set).
+        tiles: Run the export's parts for tiles of this shape (`WxH`) instead of the whole frame's.
 
     Attributes: those of `ExportedPartsBackend` (`input_size`, `verifier_file`, ...).
     """
 
-    def __init__(self, manifest: str | Path, device: str = "cpu", stride: int = 1, threads: int | None = None) -> None:
+    def __init__(self, manifest: str | Path, device: str = "cpu", stride: int = 1, threads: int | None = None,
+                 tiles: str | None = None) -> None:
         try:
             import openvino as ov
         except ImportError:
@@ -39,7 +41,7 @@ class OpenVinoStreamBackend(ExportedPartsBackend):
             raise ConfigError(f"--backend openvino runs on the CPU; --device {device} needs --backend torch or "
                               f"onnxruntime")
 
-        super().__init__(manifest, stride)
+        super().__init__(manifest, stride, tiles)
         core = ov.Core()
         config = {"INFERENCE_NUM_THREADS": threads or torch.get_num_threads(), "INFERENCE_PRECISION_HINT": "f32",
                   "PERFORMANCE_HINT": "LATENCY"}

@@ -10,6 +10,7 @@ export names (copied beside its graphs) runs in PyTorch.
 
 from __future__ import annotations
 
+import re
 from abc import ABC, abstractmethod
 from pathlib import Path
 
@@ -21,6 +22,7 @@ from ..errors import ConfigError, WeightsError, reading
 from ..inference.raw_decoding import raw_decoder
 from ..json_file import parse_json
 from ..stream.caches import Ring
+from ..weights.setup import InferenceSetup
 from .onnx import FORMAT
 
 
@@ -40,16 +42,33 @@ def read_manifest(path: str | Path) -> tuple[Path, dict]:
             raise WeightsError(f"{path}: not a transvisdrone ONNX export manifest")
         _check_manifest(path, manifest)
         from_dict(ModelConfig, manifest["model_config"])
+        InferenceSetup(scales=manifest.get("scales"))
     return path.parent, manifest
 
 
+def _valid_parts(entry: object) -> bool:
+    """A set of parts: `files` naming at least the frame and temporal graphs, and a fixed `input_size`."""
+    if not isinstance(entry, dict):
+        return False
+    files, size = entry.get("files"), entry.get("input_size")
+    return (isinstance(files, dict) and {"frame", "temporal"} <= set(files)
+            and isinstance(size, list) and len(size) == 2 and all(is_int(v, 32, 8192) for v in size))
+
+
 def _check_manifest(path: Path, manifest: dict) -> None:
-    """Refuse entries of the wrong type, and file names that are not plain names in the export's folder."""
-    files, inputs, size = manifest.get("files"), manifest.get("inputs"), manifest.get("input_size")
-    names = [*(files or {}).values(), *([manifest["verifier"]] if manifest.get("verifier") is not None else [])]
-    valid = (isinstance(files, dict) and {"frame", "temporal"} <= set(files) and isinstance(inputs, dict)
+    """Refuse entries of the wrong type, and file names that are not plain names in the export's folder.
+
+    `tiles` (absent from manifests written before tile parts, as `scales` is) may be missing or null; `scales`
+    are checked as a weights file's (`weights.setup.InferenceSetup`).
+    """
+    inputs, tiles = manifest.get("inputs"), manifest.get("tiles") or {}
+    sets = [manifest, *(tiles.values() if isinstance(tiles, dict) else [])]
+    names = [*(n for entry in sets if _valid_parts(entry) for n in entry["files"].values()),
+             *([manifest["verifier"]] if manifest.get("verifier") is not None else [])]
+    valid = (isinstance(tiles, dict) and all(_valid_parts(entry) for entry in sets)
+             and all(isinstance(key, str) and re.fullmatch(r"\d{1,4}x\d{1,4}", key) for key in tiles)
+             and isinstance(inputs, dict)
              and isinstance(inputs.get("temporal"), list) and all(isinstance(n, str) for n in inputs["temporal"])
-             and isinstance(size, list) and len(size) == 2 and all(is_int(v, 32, 8192) for v in size)
              and manifest.get("dtype") in ("float16", "float32") and isinstance(manifest.get("dynamic_batch"), bool)
              and isinstance(manifest.get("model_config"), dict)
              and all(isinstance(n, str) and n and Path(n).name == n and not n.startswith(".") for n in names))
@@ -64,31 +83,41 @@ class ExportedPartsBackend(ABC):
     Args:
         manifest: The export's `.onnx.json` (or its folder).
         stride: Frame step inside a clip.
+        tiles: Run the tile parts for tiles of this shape (`WxH`, a key of the manifest's `tiles`; batch dynamic,
+            one stream per tile) instead of the whole frame's.
 
     Attributes:
         folder: The export's folder; files: its graphs by part (`frame`, `temporal`), in that folder.
-        input_size: The export's fixed (height, width) network input.
+        input_size: The parts' fixed (height, width) network input.
         verifier_file: The verifier the export names, in its folder, or None.
         np_dtype: The graphs' input dtype (float16 or float32).
+        img_size: The export's input size (longer side), the side of its tiles.
+        scales: The weights' pixel scale per kind of camera, or None (none recorded).
+        tile_shapes: The `WxH` tile shapes the export has parts for.
 
     The temporal part includes the head, so `mix` returns raw head outputs and `head` passes
     them on; profiles count the head under "temporal".
     """
 
-    def __init__(self, manifest: str | Path, stride: int = 1) -> None:
+    def __init__(self, manifest: str | Path, stride: int = 1, tiles: str | None = None) -> None:
         self.folder, info = read_manifest(manifest)
-        self.files = {part: self.folder / name for part, name in info["files"].items()}
+        self.scales, self.tile_shapes = info.get("scales"), sorted(info.get("tiles") or {})
+        if tiles is not None and tiles not in self.tile_shapes:
+            raise ConfigError(f"{self.folder}: this export has no parts for {tiles} tiles")
+        parts = info if tiles is None else info["tiles"][tiles]
+        self.files = {part: self.folder / name for part, name in parts["files"].items()}
         self.cfg = from_dict(ModelConfig, info["model_config"])
         self.num_frames, self.strides = self.cfg.num_frames, self.cfg.strides
         self.decoder = raw_decoder(self.cfg)
-        self.input_size = tuple(info["input_size"])
+        self.input_size = tuple(parts["input_size"])
+        self.img_size = max(info["input_size"])  # the longer side of the whole frame's letterbox
         named = info.get("verifier")
         self.verifier_file = None if named is None else self.folder / Path(named).name
         if self.verifier_file is not None and not self.verifier_file.is_file():
             raise WeightsError(f"{self.folder}: the verifier this export names, {self.verifier_file.name}, is "
                                f"missing from its folder (export again, or run with --no-verifier)")
         self.np_dtype = np.float16 if info["dtype"] == "float16" else np.float32
-        self.dynamic_batch = info["dynamic_batch"]
+        self.dynamic_batch = tiles is not None or info["dynamic_batch"]
         self.device, self.dtype = torch.device("cpu"), torch.float32
         self.level_names = info["inputs"]["temporal"]
         self.rings = [Ring((self.num_frames - 1) * stride + 1, dim=1) for _ in self.level_names]
