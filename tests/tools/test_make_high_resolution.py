@@ -35,7 +35,7 @@ def test_mosaics_hold_every_video_at_its_own_size_losslessly_with_its_boxes(sour
     before = {v.name: v for v in load_split(load_dataset_spec(source), "test")}
     after = {v.name: v for v in load_split(load_dataset_spec(out / "data.yaml"), "test")}
     record = json.loads((out / "mosaics.json").read_text())["mosaics"]
-    assert sorted(after) == sorted(record) == ["mosaic-160x64-000", "mosaic-160x64-001"]
+    assert sorted(after) == sorted(record) == ["mosaic-160x64-2x1-000", "mosaic-160x64-2x1-001"]
     assert [record[name]["tiles"] for name in sorted(record)] == [["ir/thermal", "visible/colour"],
                                                                    ["visible/negative", "ir/thermal"]]
     for name, video in after.items():
@@ -48,7 +48,12 @@ def test_mosaics_hold_every_video_at_its_own_size_losslessly_with_its_boxes(sour
             expected = [box + [i * W, 0, i * W, 0] for i, tile in enumerate(tiles) for box in before[tile].boxes(k)[0]]
             got = video.boxes(k)[0]
             assert sorted(map(tuple, got.tolist())) == sorted(map(tuple, np.array(expected).reshape(-1, 4).tolist()))
-    assert after["mosaic-160x64-000"].boxes(3)[0].tolist()[1] == [70, 30, 80, 40]  # clipped to its tile
+    assert after["mosaic-160x64-2x1-000"].boxes(3)[0].tolist()[1] == [70, 30, 80, 40]  # clipped to its tile
+
+
+def test_two_cameras_whose_mosaics_have_one_size_get_names_of_their_own():
+    thermal, visible = hires.mosaic_name((256, 320), (6, 4), 0), hires.mosaic_name((512, 640), (3, 2), 0)
+    assert thermal == "mosaic-1920x1024-6x4-000" and visible == "mosaic-1920x1024-3x2-000"
 
 
 def test_a_split_with_spans_is_refused_in_one_line(tmp_path, capsys):
