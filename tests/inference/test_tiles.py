@@ -55,25 +55,35 @@ def test_a_drone_cut_by_a_seam_is_found_once():
     cut = _dets([[0.0, 100, 26, 112]], [0.95])  # the right tile sees only the part of it past x = 280
     merged = merge_tiles([left, cut], grid, None, iou=0.45, max_detections=300)
     assert len(merged) == 1 and merged.scores[0] == np.float32(0.9)  # the cut part's centre is not its tile's
-    loose = _dets([[284.0, 96, 300, 108]], [0.95])  # the whole frame saw it too, loosely: the tiles' to find
-    merged = merge_tiles([left, right], grid, loose, iou=0.45, max_detections=300)
+    surer = _dets([[288.0, 99, 304, 111]], [0.95])  # the whole frame saw it too, at least half as sure: its box
+    merged = merge_tiles([left, right], grid, surer, iou=0.45, max_detections=300)
+    np.testing.assert_allclose(merged.boxes_xyxy, surer.boxes_xyxy)
+    np.testing.assert_allclose(merged.scores, [0.95])
+    unsure = _dets([[288.0, 99, 304, 111]], [0.3])  # less than half as sure: the tile's box, once
+    merged = merge_tiles([left, right], grid, unsure, iou=0.45, max_detections=300)
     np.testing.assert_allclose(merged.boxes_xyxy, [drone])
+    np.testing.assert_allclose(merged.scores, [0.9])
     large = _dets([[100.0, 20, 400, 200], [282.0, 97, 308, 114]], [0.6, 0.7])  # 300 px: beyond any one tile
-    merged = merge_tiles([left, right], grid, large, iou=0.45, max_detections=300)
-    np.testing.assert_allclose(merged.boxes_xyxy, [drone, [100.0, 20, 400, 200]])
+    merged = merge_tiles([left, right], grid, large, iou=0.45, max_detections=300)  # the 300 px box holds the drone
+    np.testing.assert_allclose(merged.boxes_xyxy, [[282.0, 97, 308, 114], [100.0, 20, 400, 200]])  # but is not it
+    np.testing.assert_allclose(merged.scores, [0.9, 0.6])
 
 
-def test_the_whole_frame_keeps_what_no_tile_found_and_lends_its_score_to_what_one_did():
+def test_the_whole_frame_keeps_what_no_tile_found_and_its_box_of_what_one_found_less_surely():
     grid = plan_tiles((256, 600), 1.0, 320, overlap=40)
     drone = [290.0, 100.0, 306.0, 112.0]
     left, right = _dets([drone], [0.3]), _dets([[10.0, 100, 26, 112]], [0.2])  # the same drone, low scores
     coarse = _dets([[286.0, 98, 302, 110], [500.0, 200, 530, 230]], [0.8, 0.6])  # it again, and a 30 px drone
     merged = merge_tiles([left, right], grid, coarse, iou=0.45, max_detections=300)  # no tile found the second
-    np.testing.assert_allclose(merged.boxes_xyxy, [drone, [500.0, 200, 530, 230]])
-    np.testing.assert_allclose(merged.scores, [0.8, 0.6])  # the tile's box with the whole frame's score
+    np.testing.assert_allclose(merged.boxes_xyxy, coarse.boxes_xyxy)  # a zoomed drone: the tile boxes it badly
+    np.testing.assert_allclose(merged.scores, [0.8, 0.6])
     other_class = Detections(coarse.boxes_xyxy[:1], coarse.scores[:1], np.ones(1, np.int64))
     merged = merge_tiles([left, right], grid, other_class, iou=0.45, max_detections=300)
     assert sorted(merged.classes.tolist()) == [0, 1] and sorted(merged.scores.tolist()) == pytest.approx([0.3, 0.8])
+    surer_tile = merge_tiles([_dets([drone], [0.9]), right], grid, _dets([[288.0, 99, 304, 111]], [0.4]), iou=0.45,
+                             max_detections=300)  # the tile at least twice as sure: its box, its score
+    np.testing.assert_allclose(surer_tile.boxes_xyxy, [drone])
+    np.testing.assert_allclose(surer_tile.scores, [0.9])
 
 
 def test_scale_and_overlap_are_checked():

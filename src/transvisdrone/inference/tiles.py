@@ -7,11 +7,10 @@ pixels, evenly spread from edge to edge. Each tile owns a core region, the cores
 image (each border between two tiles at the middle of their overlap), and keeps only the detections
 whose centre lies in its core: an object at most `overlap` pixels across is wholly inside the tile
 that owns it, so one cut by a seam is found once, by that tile. Larger objects are left to the coarse
-pass, the whole frame at the input size as without tiling: its detections larger than the overlap
-join the tiles' in one class-aware NMS. Its smaller ones are the tiles' to box (at the coarse pass's
-smaller scale their boxes are too loose to be suppressed as duplicates by IoU): one that a tile also
-found lends that detection its score if higher, and one that no tile found (a drone that at the
-tiles' scale is larger than the detector learnt) is kept.
+pass, the whole frame at the input size as without tiling, whose detections join the tiles' in one
+class-aware NMS. Where both found one object, the coarse pass's box stands if it is at least half as
+sure (it saw the object at no more than the size the detector learnt; a tile sees a larger drone
+beyond it and boxes it badly, as on a zoomed camera), the tiles' otherwise (`merge_tiles`).
 
 The geometry and merge are written here, not taken from sahi or supervision: the streaming engine
 keeps one feature cache per tile (`stream.tiled`), which needs the tiles fixed per video and
@@ -28,7 +27,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 import torch
-from torchvision.ops import batched_nms
+from torchvision.ops import batched_nms, box_iou
 
 from ..errors import ConfigError
 from .postprocess import Detections
@@ -132,16 +131,23 @@ def cut_tiles(frame: np.ndarray, grid: TileGrid) -> list[np.ndarray]:
     return [np.ascontiguousarray(image[y0:y1, x0:x1]) for x0, y0, x1, y1 in grid.windows]
 
 
+#: A whole-frame detection keeps its box over a tile's of the same object when scored at least this share of it.
+COARSE_BOX_SHARE = 0.5
+#: IoU from which a whole-frame and a tile detection whose centres lie in each other's box are one object.
+SAME_OBJECT_IOU = 0.1
+
+
 def merge_tiles(per_tile: Sequence[Detections], grid: TileGrid, coarse: Detections | None, iou: float,
                 max_detections: int) -> Detections:
     """One frame's detections from its tiles' (tile pixels) and the coarse pass's (frame pixels).
 
-    Each tile keeps the detections centred in its core, moved into the frame. The coarse pass's
-    detections larger than the overlap join them; a smaller one is the tiles' to box: where a tile's
-    detection of its class is the same object (the centre of either inside the other) the tile's box
-    stays with the higher of the two scores, and where no tile found it (a drone larger at this scale
-    than the detector learnt, which the whole frame shows smaller) it is kept as it is. Then one
-    class-aware NMS at `iou` and the `max_detections` best remain.
+    Each tile keeps the detections centred in its core, moved into the frame. Where the coarse pass and
+    the tiles found the same object (`_same_object`), the coarse pass's box stands if it scored at least
+    `COARSE_BOX_SHARE` of the tiles' best, with the higher score, and the tiles' go: it saw the object at
+    no more than the size the detector learnt, where a tile at a larger scale sees a drone beyond that
+    size and boxes it badly or in part (a zoomed camera). Otherwise the tiles' boxes stand (a small drone
+    the whole frame shows at a few pixels). Then one class-aware NMS at `iou` over the tiles' and all the
+    coarse pass's detections, and the `max_detections` best remain.
     """
     boxes, scores, classes = [], [], []
     for dets, (x0, y0, _, _), (cx0, cy0, cx1, cy1) in zip(per_tile, grid.windows, grid.cores, strict=True):
@@ -156,12 +162,15 @@ def merge_tiles(per_tile: Sequence[Detections], grid: TileGrid, coarse: Detectio
     all_classes = np.concatenate(classes).astype(np.int64)
     if coarse is not None:
         coarse_boxes = coarse.boxes_xyxy.reshape(-1, 4).astype(np.float32)
-        large = (coarse_boxes[:, 2:] - coarse_boxes[:, :2]).max(1, initial=0) / grid.scale > grid.overlap
-        kept = _absorb_small(all_boxes, all_scores, all_classes, coarse_boxes[~large], coarse.scores[~large],
-                             coarse.classes[~large])
-        all_boxes = np.concatenate([all_boxes, coarse_boxes[large], coarse_boxes[~large][kept]])
-        all_scores = np.concatenate([all_scores, coarse.scores[large], coarse.scores[~large][kept]]).astype(np.float32)
-        all_classes = np.concatenate([all_classes, coarse.classes[large], coarse.classes[~large][kept]])
+        coarse_scores = coarse.scores.astype(np.float32).copy()
+        same = _same_object(coarse_boxes, coarse.classes, all_boxes, all_classes)  # [C, T]
+        best = np.where(same, all_scores[None], -1.0).max(1, initial=-1.0)  # [C]: the tiles' best score
+        wins = same.any(1) & (coarse_scores >= COARSE_BOX_SHARE * best)
+        coarse_scores[wins] = np.maximum(coarse_scores[wins], best[wins])
+        tiles_kept = ~same[wins].any(0)
+        all_boxes = np.concatenate([all_boxes[tiles_kept], coarse_boxes])
+        all_scores = np.concatenate([all_scores[tiles_kept], coarse_scores]).astype(np.float32)
+        all_classes = np.concatenate([all_classes[tiles_kept], coarse.classes.astype(np.int64)])
     h, w = grid.frame_size
     all_boxes = np.clip(all_boxes, 0, [w, h, w, h]).astype(np.float32)
     keep = batched_nms(torch.from_numpy(all_boxes), torch.from_numpy(all_scores),
@@ -169,21 +178,19 @@ def merge_tiles(per_tile: Sequence[Detections], grid: TileGrid, coarse: Detectio
     return Detections(all_boxes[keep], all_scores[keep], all_classes[keep].astype(np.int64))
 
 
-def _absorb_small(boxes: np.ndarray, scores: np.ndarray, classes: np.ndarray, small: np.ndarray,
-                  small_scores: np.ndarray, small_classes: np.ndarray) -> np.ndarray:
-    """Match the coarse pass's small detections (Array[m, 4] xyxy) to the tiles' (Array[n, 4]) of their class
-    whose centre lies inside them or inside which theirs lies; a matched tile detection takes the higher
-    score (`scores` updated in place). Returns Array[m] bool: the small detections no tile found."""
-    if len(small) == 0 or len(boxes) == 0:
-        return np.ones(len(small), bool)
-    centres, small_centres = (boxes[:, :2] + boxes[:, 2:]) / 2, (small[:, :2] + small[:, 2:]) / 2
+def _same_object(coarse: np.ndarray, coarse_classes: np.ndarray, tiles: np.ndarray, tile_classes: np.ndarray
+                 ) -> np.ndarray:
+    """Array[C, T] bool: the coarse pass's detection (Array[C, 4] xyxy) and the tiles' (Array[T, 4]) are one
+    object: one class, the centre of either inside the other, and IoU at least `SAME_OBJECT_IOU` (so a loose
+    box spanning many drones is none of them)."""
+    if len(coarse) == 0 or len(tiles) == 0:
+        return np.zeros((len(coarse), len(tiles)), bool)
+    centres, coarse_centres = (tiles[:, :2] + tiles[:, 2:]) / 2, (coarse[:, :2] + coarse[:, 2:]) / 2
 
     def inside(points: np.ndarray, rects: np.ndarray) -> np.ndarray:  # [P, 2], [R, 4] -> [R, P]
         return ((points[None, :, 0] >= rects[:, None, 0]) & (points[None, :, 0] <= rects[:, None, 2])
                 & (points[None, :, 1] >= rects[:, None, 1]) & (points[None, :, 1] <= rects[:, None, 3]))
 
-    same = (inside(centres, small) | inside(small_centres, boxes).T) & (small_classes[:, None] == classes[None])
-    for j in np.flatnonzero(same.any(1)):
-        best = np.flatnonzero(same[j])[np.argmax(scores[same[j]])]
-        scores[best] = max(scores[best], small_scores[j])
-    return ~same.any(1)
+    overlap = box_iou(torch.from_numpy(coarse), torch.from_numpy(tiles)).numpy() >= SAME_OBJECT_IOU
+    return ((inside(centres, coarse) | inside(coarse_centres, tiles).T) & overlap
+            & (coarse_classes[:, None] == tile_classes[None]))
