@@ -7,7 +7,9 @@ as passed. Only the sections in `VERIFYING` decide the exit status.
 
 from __future__ import annotations
 
+import _thread
 import signal
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterator
@@ -66,16 +68,23 @@ class Budget:
 
     @contextmanager
     def timer(self) -> Iterator[None]:
-        """Raise `OutOfTime` inside the block when the budget runs out (SIGALRM; main thread)."""
+        """Raise `OutOfTime` inside the block when the budget runs out (main thread).
+
+        A timer thread raises SIGALRM's Python handler in the main thread (`_thread.interrupt_main`); no
+        OS signal is sent, because one delivered to a native runtime's worker thread (OpenVINO's, loaded
+        by an earlier check or test in the same process) can crash the process.
+        """
         def expire(signum: int, frame: object) -> None:
             raise OutOfTime(f"the time budget of {self.seconds:.0f} s ran out")
 
         previous = signal.signal(signal.SIGALRM, expire)
-        signal.setitimer(signal.ITIMER_REAL, max(self.left(), 0.001))
+        timer = threading.Timer(max(self.left(), 0.001), _thread.interrupt_main, args=(signal.SIGALRM,))
+        timer.daemon = True
+        timer.start()
         try:
             yield
         finally:
-            signal.setitimer(signal.ITIMER_REAL, 0)
+            timer.cancel()
             signal.signal(signal.SIGALRM, previous)
 
 
