@@ -129,7 +129,8 @@ class Detector:
     def stream_engine(self, img_size: int | None = None, conf: float = 0.25, iou: float = 0.45,
                       max_detections: int = 300, track: bool = False, cache_layers: bool = False,
                       classes: Sequence[int | str] | None = None, augment: bool = False,
-                      track_low_conf: float | None = None, tile_scale: TileScale = AUTO
+                      track_low_conf: float | None = None, tile_scale: TileScale = AUTO,
+                      camera_motion: bool = False
                       ) -> tuple[StreamingDetector | TiledStreamingDetector, ByteTracker | None]:
         """The streaming engine and tracker `stream` runs, built (and its options checked) at once.
 
@@ -141,7 +142,9 @@ class Detector:
         from .stream.tiled import TiledStreamingDetector
         from .stream.tracker import ByteTracker
 
-        tracker = ByteTracker.for_threshold(conf, track_low_conf) if track else None
+        if camera_motion and not track:
+            raise ConfigError("camera_motion compensates tracks: it needs track=True")
+        tracker = ByteTracker.for_threshold(conf, track_low_conf, camera_motion) if track else None
         size, indices = self.setup.input_size(img_size), self.cfg.class_indices(classes)
 
         def make(grid: TileGrid | None = None) -> StreamingDetector:  # the model letterboxes tiles of any size
@@ -161,7 +164,7 @@ class Detector:
                iou: float = 0.45, max_detections: int = 300, track: bool = False,
                cache_layers: bool = False, classes: Sequence[int | str] | None = None,
                augment: bool = False, track_low_conf: float | None = None,
-               tile_scale: TileScale = AUTO) -> Iterator[FrameResult]:
+               tile_scale: TileScale = AUTO, camera_motion: bool = False) -> Iterator[FrameResult]:
         """Detect frame by frame as frames arrive, each on its causal clip (`stream.engine.StreamingDetector`).
 
         The options are checked when `stream` is called, before any frame is read.
@@ -176,12 +179,14 @@ class Detector:
             cache_layers: Causal models: cache every temporal layer (faster, not the clip model exactly).
             track_low_conf: With `track`, also yield the low-score continuations of tracks scored at
                 least this (at most `conf`); None yields only detections scored at least `conf`.
+            camera_motion: With `track`, move the predicted tracks with the camera's own motion,
+                estimated from the frames (`stream.camera_motion`; BoT-SORT's compensation).
 
         Yields:
             One `stream.engine.FrameResult` per frame, boxes in original-frame pixels.
         """
         engine, tracker = self.stream_engine(img_size, conf, iou, max_detections, track, cache_layers, classes,
-                                             augment, track_low_conf, tile_scale)
+                                             augment, track_low_conf, tile_scale, camera_motion)
         return _stream(engine, source, tracker, track_low_conf)
 
 

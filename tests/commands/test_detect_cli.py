@@ -67,6 +67,16 @@ def test_csv_and_mot_rows(setup, tmp_path):
     assert {int(r[0]) for r in mot} <= set(range(1, FRAMES + 1)) and all(len(r) == 10 and r[1] == "-1" for r in mot)
 
 
+def test_tracking_with_camera_motion_writes_the_same_rows_with_track_ids(setup, tmp_path):
+    assert detect(setup, tmp_path / "plain", "--format", "csv", "--track") == 0
+    assert detect(setup, tmp_path / "moving", "--format", "csv", "--track", "--camera-motion") == 0
+    plain = list(csv.DictReader((tmp_path / "plain" / "clip.csv").open()))
+    moving = list(csv.DictReader((tmp_path / "moving" / "clip.csv").open()))
+    assert moving and all(row["track_id"] for row in moving)
+    # the same detections (compensation moves predicted tracks, not boxes); only the ids may differ
+    assert [(r["frame"], r["x1"], r["score"]) for r in moving] == [(r["frame"], r["x1"], r["score"]) for r in plain]
+
+
 def test_aot_results_read_back_with_the_aot_reader(setup, tmp_path):
     assert detect(setup, tmp_path, "--format", "aot", "--track") == 0
     results = json.loads((tmp_path / "clip.json").read_text())

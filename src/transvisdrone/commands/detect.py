@@ -48,6 +48,9 @@ def add_parser(subparsers: argparse._SubParsersAction, name: str) -> None:
     p.add_argument("--track", action="store_true",
                    help="link detections into tracks (ByteTrack-style; detections down to min(0.1, --conf) keep "
                         "tracks alive but only those at or above --conf are written)")
+    p.add_argument("--camera-motion", action="store_true",
+                   help="with --track, move the predicted tracks with the camera's own motion (pan, tilt, roll, "
+                        "zoom), estimated per frame by optical flow (BoT-SORT's camera-motion compensation)")
     p.add_argument("--track-low-conf", type=probability, metavar="CONF",
                    help="with --track, also write the low-score detections scored at least CONF (below --conf) "
                         "that continue a track")
@@ -90,7 +93,7 @@ def _prepare(args: argparse.Namespace) -> tuple[StreamingDetector | TiledStreami
         engine, tracker = detector.stream_engine(args.img, args.conf, args.iou, track=args.track,
                                                  cache_layers=args.cache_layers, classes=args.classes,
                                                  augment=args.augment, track_low_conf=args.track_low_conf,
-                                                 tile_scale=args.tile_scale)
+                                                 tile_scale=args.tile_scale, camera_motion=args.camera_motion)
         return engine, tracker, detector.cfg.names, verifier
     from ..errors import ConfigError
     from ..export.onnx_backend import OnnxStreamBackend
@@ -113,7 +116,7 @@ def _prepare(args: argparse.Namespace) -> tuple[StreamingDetector | TiledStreami
         raise ConfigError(f"{args.weights}: this export runs at {max(backend.input_size)} px; --img {args.img} needs "
                           f"an export at that size (transvisdrone export --img {args.img})")
     verifier = backend.verifier_file if choice is True else choice or None
-    tracker = ByteTracker.for_threshold(args.conf, args.track_low_conf) if args.track else None
+    tracker = ByteTracker.for_threshold(args.conf, args.track_low_conf, args.camera_motion) if args.track else None
     engine = export_stream_engine(open_parts, backend, tile_option(args.tile_scale, args.img),
                                   conf=tracker.low if tracker else args.conf, iou=args.iou,
                                   classes=backend.cfg.class_indices(args.classes),
@@ -139,6 +142,8 @@ def _written_threshold(args: argparse.Namespace) -> float:
     """The lowest score written: `--conf`, or `--track-low-conf` (checked against `--track` and `--conf`)."""
     from ..errors import ConfigError
 
+    if args.camera_motion and not args.track:
+        raise ConfigError("--camera-motion compensates tracks: it needs --track")
     if args.track_low_conf is None:
         return args.conf
     if not args.track:

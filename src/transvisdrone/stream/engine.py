@@ -267,7 +267,7 @@ def stream_frames(engine: StreamingDetector, source: Iterable[SourceFrame], trac
         detections = engine(item.image)
         track_ids = None
         if tracker is not None:
-            detections, track_ids = tracker.update(detections, item.index)
+            detections, track_ids = tracker.update(detections, item.index, item.image)
             keep = detections.scores >= (tracker.high if min_score is None else min_score)
             detections = Detections(detections.boxes_xyxy[keep], detections.scores[keep], detections.classes[keep])
             track_ids = track_ids[keep]

@@ -7,6 +7,10 @@ IoU in two rounds: high-score detections with all tracks (lost ones included), t
 detections with the remaining tracked ones, which is how ByteTrack keeps objects through frames
 where their score dips. Unmatched high-score detections start tentative tracks, confirmed on
 their second hit; tracks unseen for `max_lost` frames are dropped, so memory stays bounded.
+
+On a moving camera (`camera_motion`), each frame's estimate of the camera's own motion
+(`stream.camera_motion`) moves every predicted track with the image before association, as BoT-SORT's
+camera-motion compensation does: a tiny drone keeps its track while the camera pans.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from scipy.optimize import linear_sum_assignment
 
 from ..inference.postprocess import Detections
 from ..metrics.match import pairwise_iou
+from .camera_motion import CameraMotion
 
 _POS_STD, _VEL_STD = 1.0 / 20, 1.0 / 160  # ByteTrack's Kalman noise, relative to box height
 
@@ -85,6 +90,20 @@ class Track:
         self.last_frame, self.lost = frame, False
         self.confirmed = self.confirmed or self.hits >= 2
 
+    def warp(self, affine: np.ndarray) -> None:
+        """Move the state with the image: Array[2, 3] maps the previous frame's pixels to this one's (a
+        rotation and uniform scale R, a shift t): centre to R c + t, velocity to R v, height and its rate
+        times the scale."""
+        linear = affine[:, :2]
+        scale = float(np.sqrt(abs(np.linalg.det(linear))))
+        transform = np.zeros((8, 8))
+        transform[:2, :2] = transform[4:6, 4:6] = linear
+        transform[2, 2] = transform[6, 6] = 1.0
+        transform[3, 3] = transform[7, 7] = scale
+        self.mean = transform @ self.mean
+        self.mean[:2] += affine[:, 2]
+        self.covariance = transform @ self.covariance @ transform.T
+
     @property
     def box_xyxy(self) -> np.ndarray:
         return _xyah_to_xyxy(self.mean[:4])
@@ -100,22 +119,27 @@ class ByteTracker:
         match_iou: Minimum IoU of the first association (ByteTrack: 0.2, i.e. cost 0.8).
         low_match_iou: Minimum IoU of the second, low-score association (ByteTrack: 0.5).
         max_lost: Frames a track may go unmatched before it is dropped (ByteTrack: 30).
+        camera_motion: Estimates the camera's motion from the frames given to `update` and moves the
+            predicted tracks with it (None: no compensation).
     """
 
     def __init__(self, high_threshold: float = 0.5, low_threshold: float = 0.1, new_track_threshold: float = 0.6,
-                 match_iou: float = 0.2, low_match_iou: float = 0.5, max_lost: int = 30) -> None:
+                 match_iou: float = 0.2, low_match_iou: float = 0.5, max_lost: int = 30,
+                 camera_motion: CameraMotion | None = None) -> None:
         self.high, self.low, self.new = high_threshold, low_threshold, new_track_threshold
         self.match_iou, self.low_match_iou, self.max_lost = match_iou, low_match_iou, max_lost
+        self.camera_motion = camera_motion
         self.tracks: list[Track] = []
         self.next_id = 1
         self.started = False
 
     @classmethod
-    def for_threshold(cls, conf: float, low: float | None = None) -> ByteTracker:
+    def for_threshold(cls, conf: float, low: float | None = None, camera_motion: bool = False) -> ByteTracker:
         """ByteTrack's settings around a detector score threshold `conf`: high = conf, new tracks from
-        conf + 0.1, low-score detections down to `low` (default min(0.1, conf)) continue tracks."""
+        conf + 0.1, low-score detections down to `low` (default min(0.1, conf)) continue tracks; with
+        `camera_motion`, compensated for the camera's motion (`CameraMotion()`)."""
         return cls(high_threshold=conf, low_threshold=min(0.1, conf) if low is None else min(low, conf),
-                   new_track_threshold=conf + 0.1)
+                   new_track_threshold=conf + 0.1, camera_motion=CameraMotion() if camera_motion else None)
 
     def _associate(self, tracks: list[Track], boxes: np.ndarray, min_iou: float,
                    frame: int) -> tuple[dict[int, int], list[Track], list[int]]:
@@ -127,19 +151,27 @@ class ByteTracker:
         return ({d: tracks[t].track_id for t, d in pairs if tracks[t].confirmed}, [tracks[t] for t in free_tracks],
                 free_dets)
 
-    def update(self, detections: Detections, frame: int) -> tuple[Detections, np.ndarray]:
+    def update(self, detections: Detections, frame: int, image: np.ndarray | None = None,
+               warp: np.ndarray | None = None) -> tuple[Detections, np.ndarray]:
         """Associate one frame's detections (scores >= `low_threshold`) with the tracks.
 
         Args:
             detections: The frame's detections, original pixels.
             frame: The frame's index in the source (gaps, e.g. dropped frames, age tracks by the gap).
+            image: The frame (BGR or grey uint8), for `camera_motion`; ignored without it.
+            warp: The camera's motion from the previous frame (Array[2, 3], previous pixels to this
+                frame's), given instead of `image`; None: estimated from `image`, or no compensation.
 
         Returns:
             (kept, track_ids): the high-score detections and the low-score ones that continued a
             track, and per kept detection its track id (-1 for a tentative track's first frame).
         """
+        if warp is None and image is not None and self.camera_motion is not None:
+            warp = self.camera_motion(image)
         for track in self.tracks:
             track.predict()
+            if warp is not None:
+                track.warp(warp)
         scores, boxes = detections.scores, detections.boxes_xyxy
         high = np.flatnonzero(scores >= self.high)
         low = np.flatnonzero((scores >= self.low) & (scores < self.high))
