@@ -3,6 +3,7 @@ comparison beyond its tolerance fails the run, and running out of time skips rat
 
 import json
 import math
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -26,9 +27,12 @@ def gpu_check():
 
 
 @pytest.fixture(scope="module")
-def smoke(gpu_check, tmp_path_factory):
+def smoke(tmp_path_factory):
+    """The smoke run as the device runs it, a process of its own (its compile and torchrun sections load native
+    runtimes that should not share a process with the rest of the suite's)."""
     out = tmp_path_factory.mktemp("gpu_check")
-    code = gpu_check.main(["--smoke", "--device", "cpu", "--out", str(out)])
+    code = subprocess.run([sys.executable, str(BENCHMARKS / "gpu_check.py"), "--smoke", "--device", "cpu", "--out",
+                           str(out)], check=False).returncode
     return code, json.loads((out / "gpu_check.json").read_text()), (out / "gpu_check.md").read_text()
 
 
