@@ -4,12 +4,13 @@ tiny model that detects something."""
 from __future__ import annotations
 
 import os
+import signal
 
 # As the command line does (transvisdrone.threads): idle OpenMP threads sleep rather than spin, so the
 # suite slows in proportion when other work shares the cores instead of stalling. Set before torch loads.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from collections.abc import Callable  # noqa: E402
+from collections.abc import Callable, Iterator  # noqa: E402
 from pathlib import Path
 
 import cv2
@@ -20,6 +21,17 @@ import torch
 from transvisdrone.config import ModelConfig
 from transvisdrone.data.synthetic import SynthConfig, write_synthetic
 from transvisdrone.models import build_model
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _default_sigchld() -> Iterator[None]:
+    """Each test module starts and ends with SIGCHLD's default action. A multi-worker DataLoader leaves
+    PyTorch's SIGCHLD handler installed for the life of the process (it checks its workers whenever any
+    child exits); after the data tests had left it and the export tests had run onnxruntime and OpenVINO
+    in the same process, the next child process's exit crashed the test process (SIGSEGV)."""
+    signal.signal(signal.SIGCHLD, signal.SIG_DFL)
+    yield
+    signal.signal(signal.SIGCHLD, signal.SIG_DFL)
 
 
 @pytest.fixture(scope="session")
