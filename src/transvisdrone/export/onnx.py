@@ -43,7 +43,7 @@ from torch import nn
 
 from ..data.letterbox import letterbox_params
 from ..errors import TransVisDroneError
-from ..inference.tiles import TileGrid, plan_tiles
+from ..inference.tiles import plan_tiles
 from ..models import TransVisDrone
 from ..models.newest_frame import newest_frame_block, plan_block
 
@@ -163,17 +163,11 @@ def tile_key(shape: tuple[int, int]) -> str:
     return f"{shape[1]}x{shape[0]}"
 
 
-def tile_shape(grid: TileGrid) -> tuple[int, int]:
-    """(height, width) of a grid's tiles (all of one size), pixels of the scaled frame."""
-    x0, y0, x1, y1 = grid.windows[0]
-    return y1 - y0, x1 - x0
-
-
 def tile_shapes(frame_size: tuple[int, int], scales: Sequence[float], img_size: int) -> list[tuple[int, int]]:
     """The distinct (height, width) tile shapes that (H, W) frames are cut into at `scales` with `img_size` tiles
     (`inference.tiles.plan_tiles`; a scale at which the frames fit one tile adds none)."""
     grids = [plan_tiles(frame_size, scale, img_size) for scale in scales]
-    return sorted({tile_shape(grid) for grid in grids if grid.tiled})
+    return sorted({grid.tile_shape for grid in grids if grid.tiled})
 
 
 def _check(path: Path, module: nn.Module, args: tuple[torch.Tensor, ...], inputs: list[str], dtype: str) -> float:

@@ -17,7 +17,7 @@ from ..inference.tiles import TileGrid
 from ..stream.engine import StreamingDetector
 from ..stream.tiled import TiledStreamingDetector
 from ..weights.setup import InferenceSetup
-from .onnx import tile_key, tile_shape
+from .onnx import tile_key
 from .parts_backend import ExportedPartsBackend
 
 if TYPE_CHECKING:
@@ -57,7 +57,7 @@ def export_stream_engine(open_parts: OpenParts, coarse: ExportedPartsBackend, ti
 
 def _tile_parts(coarse: ExportedPartsBackend, grid: TileGrid, tile_scale: TileScale) -> str:
     """The `WxH` key of the export's parts for `grid`'s tiles, or ConfigError saying which export has them."""
-    key = tile_key(tile_shape(grid))
+    key = tile_key(grid.tile_shape)
     if key in coarse.tile_shapes:
         return key
     (h, w), scale = grid.frame_size, f"{grid.scale:g}"

@@ -79,6 +79,12 @@ class TileGrid:
         """More than one tile: a frame that fits in one runs as without tiling."""
         return len(self.windows) > 1
 
+    @property
+    def tile_shape(self) -> tuple[int, int]:
+        """(height, width) of the tiles (all of one size), pixels of the scaled image."""
+        x0, y0, x1, y1 = self.windows[0]
+        return y1 - y0, x1 - x0
+
 
 def check_tile_scale(scale: float) -> None:
     """Refuse a scale that is not a positive, finite number (ConfigError)."""

@@ -58,7 +58,7 @@ def score_video(runner: ClipRunner, read: Callable[[int], np.ndarray], frame_siz
     settings, verify = runner.settings, runner.verifier is not None
     stride = max(runner.model.cfg.strides)
     box = letterbox_params(frame_size, settings.img_size, stride, square=False)
-    tile_box = None if grid is None else letterbox_params(_tile_shape(grid), settings.img_size, stride, square=False)
+    tile_box = None if grid is None else letterbox_params(grid.tile_shape, settings.img_size, stride, square=False)
     batch = settings.batch_size if grid is None else max(1, settings.batch_size // len(grid.windows))
     clips = [clip_indices(f, num_frames, 1) for f in frames]
     needed = sorted({i for clip in clips for i in clip})
@@ -80,12 +80,6 @@ def score_video(runner: ClipRunner, read: Callable[[int], np.ndarray], frame_siz
             for i in [i for i in store if i < clips[len(results)][0]]:
                 del store[i]
     return results, len(needed)
-
-
-def _tile_shape(grid: TileGrid) -> tuple[int, int]:
-    """(h, w) of the grid's tiles (all one size)."""
-    x0, y0, x1, y1 = grid.windows[0]
-    return y1 - y0, x1 - x0
 
 
 def _extract(runner: ClipRunner, read: dict[int, np.ndarray], frame_size: tuple[int, int], box: Letterbox,
