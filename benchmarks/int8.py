@@ -27,14 +27,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from transvisdrone.cli import main as cli
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from protocol import at_default_threshold  # noqa: E402
+
+from transvisdrone.cli import main as cli  # noqa: E402
 from transvisdrone.data.dataset_yaml import load_dataset_spec
 from transvisdrone.data.sources import load_split
 from transvisdrone.engine.evaluation import scored_frames
 from transvisdrone.export.onnx_backend import OnnxStreamBackend
-from transvisdrone.metrics.evaluate import evaluate
 from transvisdrone.metrics.frames import FramePredictions, FrameTruth
-from transvisdrone.metrics.match import pairwise_iou
 from transvisdrone.stream.engine import StreamingDetector
 from transvisdrone.weights.verifier_file import load_verifier
 
@@ -97,23 +98,6 @@ def _quantize(manifest: Path, inputs: list[np.ndarray]) -> Path:
     return out
 
 
-def _recall_at(truths: list[FrameTruth], predictions: list[FramePredictions], conf: float = 0.25) -> float:
-    """Share of the true boxes matched (IoU >= 0.5, greedy by score) by detections scored at least `conf`."""
-    found = total = 0
-    for truth, pred in zip(truths, predictions, strict=True):
-        total += len(truth.boxes_xyxy)
-        keep = pred.scores >= conf
-        if not len(truth.boxes_xyxy) or not keep.any():
-            continue
-        iou = pairwise_iou(np.asarray(pred.boxes_xyxy[keep], np.float64), np.asarray(truth.boxes_xyxy, np.float64))
-        free = np.ones(iou.shape[1], bool)
-        for i in np.argsort(-pred.scores[keep]):
-            j = int(np.argmax(np.where(free, iou[i], -1.0)))
-            if free[j] and iou[i, j] >= 0.5:
-                free[j], found = False, found + 1
-    return found / max(total, 1)
-
-
 def _score(manifests: dict[str, Path], videos: list, max_frames: int) -> dict[str, dict]:
     truths: list[FrameTruth] = []
     predictions: dict[str, list[FramePredictions]] = {name: [] for name in manifests}
@@ -133,9 +117,8 @@ def _score(manifests: dict[str, Path], videos: list, max_frames: int) -> dict[st
             predictions[name] += [FramePredictions(video.name, k, found[k].boxes_xyxy, found[k].scores,
                                                    found[k].classes) for k in labelled]
         truths += [FrameTruth(video.name, k, *video.boxes(k)) for k in labelled]
-    return {name: {"ap50_coco": evaluate(truths, predictions[name]).ap50_coco,
-                   "recall_at_0.25": _recall_at(truths, predictions[name]), "scored_frames": len(truths),
-                   "frames_per_s": streamed / seconds[name]} for name in manifests}
+    return {name: {**at_default_threshold(truths, predictions[name]), "frames_per_s": streamed / seconds[name]}
+            for name in manifests}
 
 
 def main(argv: list[str] | None = None) -> int:
